@@ -1,0 +1,36 @@
+"""Geometry of a :class:`~bayesteach.snapshot.Snapshot` (model.md, "Observations").
+
+The one place where distances and bearings are computed; the models, the simulator, the
+teachers and the figures all call these.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .snapshot import Snapshot
+
+__all__ = ["wrap_angle", "distances", "bearings", "separations"]
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles into (-pi, pi] (``pi`` stays ``pi``, ``-pi`` becomes ``pi``)."""
+    return np.pi - np.mod(np.pi - a, 2 * np.pi)
+
+
+def distances(snap: Snapshot) -> np.ndarray:
+    """``(B,)`` distance from the robot's centre to each ball's centre, ``D(j)``."""
+    return np.hypot(snap.balls[:, 0] - snap.robot[0], snap.balls[:, 1] - snap.robot[1])
+
+
+def bearings(snap: Snapshot) -> np.ndarray:
+    """``(B,)`` angle the robot must rotate to face each ball, ``Θ(j)``, in (-pi, pi]."""
+    dx = snap.balls[:, 0] - snap.robot[0]
+    dy = snap.balls[:, 1] - snap.robot[1]
+    return wrap_angle(np.arctan2(dy, dx) - snap.robot[2])
+
+
+def separations(snap: Snapshot) -> np.ndarray:
+    """``(B+1, B+1)`` matrix ``dist(a, b)`` with index 0 the robot: ``dist(0, b) = D(b)``."""
+    pts = np.vstack([snap.robot[:2], snap.balls])
+    return np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))

@@ -1,0 +1,69 @@
+"""What every engine shares: the update cycle around a model context."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .errors import InconsistentEvidence
+from .posterior import Posterior
+from .protocol import TaskModel
+
+__all__ = ["Engine", "normalise_log"]
+
+
+def normalise_log(log_w: np.ndarray, signal_index: int) -> tuple[np.ndarray, float]:
+    """Return ``(log_w - logsumexp(log_w), logsumexp(log_w))``; a new array.
+
+    Raises
+    ------
+    InconsistentEvidence
+        When every entry is ``-inf`` (no hypothesis explains the signal).
+    """
+    lse = float(logsumexp(log_w))
+    if not np.isfinite(lse):
+        raise InconsistentEvidence(signal_index)
+    return log_w - lse, lse
+
+
+class Engine(ABC):
+    """Exact or approximate filtering over a :class:`TaskModel`.
+
+    Subclasses implement :meth:`_propose` (compute the new state without touching the current
+    one) and :meth:`_commit`; the base class makes the update atomic: a signal whose
+    evidence is inconsistent raises :class:`InconsistentEvidence` and changes nothing.
+    """
+
+    name: str = ""
+
+    def __init__(self, model: TaskModel, start: Any) -> None:
+        if not isinstance(model, TaskModel):
+            raise TypeError(f"model must implement bayesteach.inference.TaskModel, got {model!r}")
+        self.model = model
+        self.context = model.start(start)
+        self.n_signals = 0
+        self.log_evidence = 0.0
+
+    def update(self, observation: Any) -> None:
+        """Incorporate one signal observed with ``observation`` (model.md, Eq. 5)."""
+        step = self.model.prepare(self.context, observation)
+        proposal, log_norm = self._propose(step)  # raises InconsistentEvidence; no state changed
+        self._commit(proposal)
+        self.model.accept(self.context, step)
+        self.n_signals += 1
+        self.log_evidence += log_norm
+
+    @abstractmethod
+    def _propose(self, step: Any) -> tuple[Any, float]:
+        """The normalised new state and the log normaliser (log p(O_i | O^{i-1}))."""
+
+    @abstractmethod
+    def _commit(self, proposal: Any) -> None:
+        """Install a proposal from :meth:`_propose`."""
+
+    @abstractmethod
+    def posterior(self) -> Posterior:
+        """A read-only view of the current posterior; later updates do not change it."""

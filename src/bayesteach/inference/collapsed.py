@@ -1,0 +1,121 @@
+"""Exact inference with hypotheses merged by their merge key (model.md, "Collapsing").
+
+State after ``m`` accepted signals: ``log_w`` of shape ``(S, m + 1)``, where column ``k`` holds
+the log posterior of (static hypothesis, first absorbing signal = k), column 0 meaning "none
+yet". Each update is O(S * m) time and memory, with no loop over hypotheses::
+
+    w'[s, 0]   = w[s, 0] * sum_{t != a} open_i[s, t]      # still open (attention/distance merged)
+    w'[s, k]   = w[s, k] * absorbed_i[s, k],  1 <= k <= m  # already final
+    w'[s, m+1] = w[s, 0] * open_i[s, a]                    # first final at this signal
+
+To sample full type histories (needed by action selection), the engine keeps each signal's
+open factors ``open_k[s, t]`` (O(S * T) per signal): given ``(s, key)`` the types before the
+key are independent, ``p(T_k = t) ∝ open_k[s, t]`` over non-absorbing ``t`` (the motion model
+gives attention and distance equal prior mass, so nothing else differs between them).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .base import Engine, normalise_log
+from .posterior import Posterior, Samples
+from .protocol import TaskModel
+
+__all__ = ["CollapsedEngine"]
+
+
+class CollapsedEngine(Engine):
+    """Exact posterior in ``S * (m + 1)`` entries instead of ``S * T**m``."""
+
+    name = "collapsed"
+
+    def __init__(self, model: TaskModel, start: Any) -> None:
+        super().__init__(model, start)
+        self._s = np.arange(model.static_values.shape[0])
+        self._log_w = model.log_prior().astype(np.float64)[:, None]  # (S, 1): key 0 only
+        self._open = np.empty((16,) + (self._s.size, len(model.type_names)))  # open_k, grows
+        self._latest: np.ndarray | None = None
+        a = model.absorbing_type
+        self._nonabs = np.array([t for t in range(len(model.type_names)) if t != a])
+
+    def _propose(self, step: Any) -> tuple[Any, float]:
+        model, a, m = self.model, self.model.absorbing_type, self.n_signals
+        log_w = self._log_w
+        open_f = model.log_open(step, self._s)                      # (S, T)
+        cand = log_w[:, 0, None] + open_f                            # (S, T)
+        if a is None:
+            new = logsumexp(cand, axis=1, keepdims=True)
+        else:
+            new = np.empty((self._s.size, m + 2))
+            new[:, 0] = logsumexp(cand[:, self._nonabs], axis=1)
+            if m:
+                keys = np.arange(1, m + 1)
+                new[:, 1 : m + 1] = log_w[:, 1:] + model.log_absorbed(step, self._s[:, None], keys)
+            new[:, m + 1] = cand[:, a]
+        new, lse = normalise_log(new, m + 1)
+        # marginal of this signal's own type T_i
+        latest = np.exp(logsumexp(cand - lse, axis=0))
+        if a is not None:
+            latest[a] = np.exp(logsumexp(new[:, 1:]))  # every key >= 1 is absorbing at signal i
+        return (new, open_f, latest), lse
+
+    def _commit(self, proposal: Any) -> None:
+        new, open_f, latest = proposal
+        m = self.n_signals
+        if m == self._open.shape[0]:
+            self._open = np.concatenate([self._open, np.empty_like(self._open)])
+        self._open[m] = open_f
+        self._log_w, self._latest = new, latest
+
+    def posterior(self) -> _CollapsedPosterior:
+        return _CollapsedPosterior(self)
+
+
+class _CollapsedPosterior(Posterior):
+    def __init__(self, engine: CollapsedEngine) -> None:
+        super().__init__(engine.model, engine.n_signals, engine.log_evidence)
+        # the engine replaces these arrays on update and only appends to _open: no copies needed
+        self._log_w = engine._log_w
+        self._open = engine._open[: engine.n_signals]
+        self._latest = engine._latest
+        self._nonabs = engine._nonabs
+
+    def static_log_probs(self) -> np.ndarray:
+        return logsumexp(self._log_w, axis=1)
+
+    def latest_type_probs(self) -> np.ndarray:
+        if self._latest is None:
+            raise ValueError("no signal has been accepted yet: there is no latest type")
+        return self._latest.copy()
+
+    def absorbing_probs(self, static: int | None = None) -> np.ndarray:
+        # P(T_k = a) = P(key in 1..k): cumulative over keys
+        if self.model.absorbing_type is None:
+            return np.zeros(self.n_signals)
+        if static is None:
+            p_key = np.exp(logsumexp(self._log_w, axis=0))
+        else:
+            row = self._log_w[static]
+            p_key = np.exp(row - logsumexp(row))
+        return np.cumsum(p_key[1:])
+
+    def sample(self, rng: np.random.Generator, size: int) -> Samples:
+        m, (n_s, n_k) = self.n_signals, self._log_w.shape
+        p = np.exp(self._log_w).ravel()
+        flat = rng.choice(p.size, size=size, p=p / p.sum())
+        static, key = np.divmod(flat, n_k)
+        types = np.empty((size, m), dtype=np.int8)
+        if m:
+            # open signals: independent categorical over non-absorbing types, per signal
+            logits = self._open[:, static][..., self._nonabs]           # (m, size, T-1)
+            g = logits - np.log(-np.log(rng.random(logits.shape)))       # Gumbel-max
+            types[:] = self._nonabs[np.argmax(g, axis=-1)].T
+            if self.model.absorbing_type is not None:
+                k = np.arange(1, m + 1)
+                types[(key[:, None] >= 1) & (k[None, :] >= key[:, None])] = (
+                    self.model.absorbing_type)
+        return Samples(static=static, types=types)

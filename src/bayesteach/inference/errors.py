@@ -1,0 +1,30 @@
+"""Typed errors raised by the inference engines."""
+
+from __future__ import annotations
+
+__all__ = ["InconsistentEvidence", "MemoryCapExceeded"]
+
+
+class InconsistentEvidence(ValueError):
+    """Every hypothesis has probability zero after a signal (model.md, "Posterior").
+
+    The engine that raises it has left its posterior exactly as it was before the signal.
+    """
+
+    def __init__(self, signal_index: int, detail: str = "") -> None:
+        self.signal_index = signal_index
+        self.detail = detail
+        msg = f"inconsistent evidence: signal {signal_index} has zero probability under every hypothesis"
+        super().__init__(f"{msg} ({detail})" if detail else msg)
+
+
+class MemoryCapExceeded(MemoryError):
+    """An engine would need more memory than its configured cap for the next update."""
+
+    def __init__(self, engine: str, needed_bytes: int, cap_bytes: int, what: str) -> None:
+        self.needed_bytes = needed_bytes
+        self.cap_bytes = cap_bytes
+        super().__init__(
+            f"{engine}: {what} needs about {needed_bytes / 2**30:.2f} GiB, over the memory cap of "
+            f"{cap_bytes / 2**30:.2f} GiB (raise memory_cap_bytes, or use the 'collapsed' engine)"
+        )
