@@ -104,7 +104,7 @@ class _CollapsedPosterior(Posterior):
         return np.cumsum(p_key[1:])
 
     def sample(self, rng: np.random.Generator, size: int) -> Samples:
-        m, (n_s, n_k) = self.n_signals, self._log_w.shape
+        m, n_k = self.n_signals, self._log_w.shape[1]
         p = np.exp(self._log_w).ravel()
         flat = rng.choice(p.size, size=size, p=p / p.sum())
         static, key = np.divmod(flat, n_k)

@@ -14,7 +14,8 @@ class InconsistentEvidence(ValueError):
     def __init__(self, signal_index: int, detail: str = "") -> None:
         self.signal_index = signal_index
         self.detail = detail
-        msg = f"inconsistent evidence: signal {signal_index} has zero probability under every hypothesis"
+        msg = (f"inconsistent evidence: signal {signal_index} has zero probability under every"
+               " hypothesis")
         super().__init__(f"{msg} ({detail})" if detail else msg)
 
 
