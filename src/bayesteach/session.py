@@ -54,6 +54,7 @@ __all__ = [
     "StateEvent",
     "event_from_json",
     "event_to_json",
+    "event_type",
     "header_from_json",
     "header_to_json",
     "parse_session",
@@ -248,6 +249,14 @@ class EndEvent:
 Event = StateEvent | SignalEvent | EndEvent
 
 _EVENT_NAMES: dict[type, str] = {StateEvent: "state", SignalEvent: "signal", EndEvent: "end"}
+
+
+def event_type(event: Event) -> str:
+    """The file's name for the event's type: ``"state"``, ``"signal"`` or ``"end"``."""
+    name = _EVENT_NAMES.get(type(event))
+    if name is None:
+        raise TypeError(f"expected an event, got {type(event).__name__}")
+    return name
 
 
 @dataclass
@@ -718,10 +727,7 @@ def header_to_json(header: Header) -> str:
 
 def event_to_json(event: Event) -> str:
     """One event line (no newline). Checks no sequence rules; see :class:`EventChecker`."""
-    name = _EVENT_NAMES.get(type(event))
-    if name is None:
-        raise TypeError(f"expected an event, got {type(event).__name__}")
-    obj: dict[str, Any] = {"event": name, "t": float(event.t)}
+    obj: dict[str, Any] = {"event": event_type(event), "t": float(event.t)}
     if isinstance(event, SignalEvent):
         obj["kind"] = event.kind
     if isinstance(event, StateEvent | SignalEvent):
