@@ -6,8 +6,8 @@ from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 
+from ._numeric import logsumexp
 from .errors import InconsistentEvidence
 from .posterior import Posterior
 from .protocol import TaskModel

@@ -19,9 +19,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 
-from .base import Engine, normalise_log
+from ._numeric import exp_below, logsumexp
+from .base import Engine
+from .errors import InconsistentEvidence
 from .posterior import Posterior, Samples
 from .protocol import TaskModel
 
@@ -39,6 +40,7 @@ class CollapsedEngine(Engine):
         self._log_w = model.log_prior().astype(np.float64)[:, None]  # (S, 1): key 0 only
         self._open = np.empty((16,) + (self._s.size, len(model.type_names)))  # open_k, grows
         self._latest: np.ndarray | None = None
+        self._keys = np.arange(1, 17)  # merge keys 1..m, reused across updates
         a = model.absorbing_type
         self._nonabs = np.array([t for t in range(len(model.type_names)) if t != a])
 
@@ -46,21 +48,30 @@ class CollapsedEngine(Engine):
         model, a, m = self.model, self.model.absorbing_type, self.n_signals
         log_w = self._log_w
         open_f = model.log_open(step, self._s)                      # (S, T)
-        cand = log_w[:, 0, None] + open_f                            # (S, T)
+        cand = log_w[:, :1] + open_f                                 # (S, T): from key 0
         if a is None:
-            new = logsumexp(cand, axis=1, keepdims=True)
+            new = logsumexp(cand, axis=1)[:, None]
         else:
             new = np.empty((self._s.size, m + 2))
-            new[:, 0] = logsumexp(cand[:, self._nonabs], axis=1)
+            new[:, 0] = np.logaddexp.reduce(cand[:, self._nonabs], axis=1)
             if m:
-                keys = np.arange(1, m + 1)
-                new[:, 1 : m + 1] = log_w[:, 1:] + model.log_absorbed(step, self._s[:, None], keys)
+                if self._keys.size < m:
+                    self._keys = np.arange(1, 2 * m + 1)
+                np.add(log_w[:, 1:], model.log_absorbed(step, self._s[:, None], self._keys[:m]),
+                       out=new[:, 1 : m + 1])
             new[:, m + 1] = cand[:, a]
-        new, lse = normalise_log(new, m + 1)
-        # marginal of this signal's own type T_i
-        latest = np.exp(logsumexp(cand - lse, axis=0))
+        # normalise with one exponential pass over the table
+        top = new.max()
+        if not np.isfinite(top):
+            raise InconsistentEvidence(m + 1)
+        e = exp_below(new, top)
+        total = e.sum()
+        lse = top + float(np.log(total))
+        new -= lse
+        # marginal of this signal's own type T_i: key-0 candidates, and every key >= 1 is final
+        latest = np.exp(cand - lse).sum(axis=0)
         if a is not None:
-            latest[a] = np.exp(logsumexp(new[:, 1:]))  # every key >= 1 is absorbing at signal i
+            latest[a] = e[:, 1:].sum() / total
         return (new, open_f, latest), lse
 
     def _commit(self, proposal: Any) -> None:

@@ -12,8 +12,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 
+from ._numeric import logsumexp
 from .base import Engine, normalise_log
 from .errors import MemoryCapExceeded
 from .posterior import Posterior, Samples

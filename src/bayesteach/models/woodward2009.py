@@ -16,9 +16,9 @@ import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from scipy.special import log_ndtr
+from scipy.special import log_ndtr, ndtr
 
-from ..geometry import bearings, distances, separations
+from ..geometry import separations, wrap_angle
 from ..inference.posterior import Posterior
 from ..snapshot import Snapshot
 
@@ -35,13 +35,25 @@ def ramp(d: np.ndarray, p_min: float, p_max: float, span: float) -> np.ndarray:
     return np.maximum((p_min - p_max) / span * d + p_max, p_min)
 
 
-def log_normal_above_zero(x: np.ndarray, mu: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+def log_normal_above_zero(x: np.ndarray, mu: np.ndarray, sigma: float) -> np.ndarray:
     """Log density at ``x >= 0`` of N(mu, sigma) truncated to [0, inf) and renormalised.
 
     ``log N(x; mu, sigma) - log P(X >= 0) = log N(x; mu, sigma) - log Phi(mu / sigma)``.
     """
     z = (x - mu) / sigma
-    return -0.5 * z * z - _HALF_LOG_2PI - np.log(sigma) - log_ndtr(mu / sigma)
+    return -0.5 * z * z - _HALF_LOG_2PI - math.log(sigma) - log_ndtr(mu / sigma)
+
+
+def log_normal_above_zero_sum(x: np.ndarray, mu: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """``sum_j`` of :func:`log_normal_above_zero` down axis 0, for ``mu >= 0`` (distances).
+
+    With ``mu >= 0``, ``Phi(mu / sigma)`` lies in [1/2, 1], so the normalisers multiply
+    without underflow and one ``log`` per column serves all B terms (a hot path: (B, m)).
+    """
+    norm = ndtr(mu / np.sqrt(var))
+    z2 = (x - mu) ** 2 / var
+    return -0.5 * (z2.sum(axis=0) + np.log(var.prod(axis=0) * norm.prod(axis=0) ** 2)) \
+        - x.shape[0] * _HALF_LOG_2PI
 
 
 @dataclass(frozen=True)
@@ -110,17 +122,20 @@ class Features:
 
     @classmethod
     def of(cls, snap: Snapshot) -> Features:
-        return cls(dist=np.concatenate([[0.0], distances(snap)]),
-                   theta=np.concatenate([[0.0], bearings(snap)]),
-                   sep=separations(snap), held=snap.held)
+        sep = separations(snap)
+        rel = snap.balls - snap.robot[:2]
+        theta = np.empty(sep.shape[0])
+        theta[0] = 0.0
+        theta[1:] = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - snap.robot[2])
+        return cls(dist=sep[0], theta=theta, sep=sep, held=snap.held)
 
 
 @dataclass(eq=False)
 class Context:
     """Accepted signals so far, as the model needs them (mutable; owned by one engine).
 
-    ``mean[f-1], m2[f-1]`` are Welford running statistics of ``D_k(j)`` over
-    ``k = f..m``: the past final signals under merge key ``f`` (first final at signal f).
+    ``mean[:, f-1], m2[:, f-1]`` (one row per ball) are Welford running statistics of
+    ``D_k(j)`` over ``k = f..m``: the past final signals under merge key ``f``.
     ``pair_sep[k-1, s]`` is ``dist_k(Mov_s, WRT_s)``, for the learned separation.
     """
 
@@ -129,6 +144,13 @@ class Context:
     mean: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     m2: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     pair_sep: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
+    _inv: np.ndarray = field(default_factory=lambda: 1.0 / np.arange(1, 18))
+
+    def inv_count(self, m: int) -> np.ndarray:
+        """``(m,)`` view ``1 / (m - f + 2)`` for keys f = 1..m (count of finals incl. signal i)."""
+        if self._inv.size < m + 2:
+            self._inv = 1.0 / np.arange(1, 2 * m + 3)
+        return self._inv[m:0:-1]
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,7 +160,7 @@ class Step:
     features: Features
     open: np.ndarray      # (S, 3) log factors for merge key 0
     hold_mov: np.ndarray  # (S,)  log [H_i = Mov]
-    absorbed: np.ndarray  # (m,)  key-dependent part of the final factor, key f at f-1
+    absorbed: np.ndarray  # (m+1,) key-dependent part of the final factor, by key (0 unused)
 
 
 class Woodward2009:
@@ -164,8 +186,10 @@ class Woodward2009:
             dtype=np.int64)
         self._mov, self._wrt = self.static_values.T
         # log mass of N(0, sigma) inside (-pi, pi]: the attention density's normaliser
-        a = math.pi / (self.params.attention_sigma_rad * math.sqrt(2.0))
-        self._log_theta_mass = math.log(math.erf(a))
+        sig = self.params.attention_sigma_rad
+        log_mass = math.log(math.erf(math.pi / (sig * math.sqrt(2.0))))
+        # log N(θ; 0, σ) / mass - log U = -z²/2 + this
+        self._log_att_const = -_HALF_LOG_2PI - math.log(sig) - log_mass + _LOG_2PI
 
     @property
     def n_balls(self) -> int:
@@ -180,60 +204,71 @@ class Woodward2009:
     def start(self, observation: Snapshot) -> Context:
         self._check(observation)
         b, s = self.n_balls, self.static_values.shape[0]
-        return Context(prev=Features.of(observation), mean=np.empty((16, b)),
-                       m2=np.empty((16, b)), pair_sep=np.empty((16, s)))
+        return Context(prev=Features.of(observation), mean=np.empty((b, 16)),
+                       m2=np.empty((b, 16)), pair_sep=np.empty((16, s)))
 
     def prepare(self, context: Context, observation: Snapshot) -> Step:
-        """Tables of every factor of signal ``i = m + 1`` (model.md, "Posterior")."""
+        """Tables of every factor of signal ``i = m + 1`` (model.md, "Posterior").
+
+        Per-ball quantities are computed once as ``(B+1,)`` vectors and gathered by
+        hypothesis; H_{i-1} and H_i are scalars, so the branches on them are taken once.
+        """
         self._check(observation)
         p, prev, cur = self.params, context.prev, Features.of(observation)
         mov, wrt, b = self._mov, self._wrt, self.n_balls
+        h_prev, h_cur = prev.held, cur.held
 
         # motion model p(T_i | ...), for merge key 0 (T_{i-1} not final; or i = 1)
         # d = D_{i-1}(WRT) if H_{i-1} = Mov else D_{i-1}(Mov) + dist_{i-1}(Mov, WRT)
-        d = np.where(prev.held == mov, prev.dist[wrt], prev.dist[mov] + prev.sep[mov, wrt])
+        d = prev.dist[mov] + prev.sep[mov, wrt]
+        held_mov = mov == h_prev
+        d[held_mov] = prev.dist[wrt[held_mov]]
         p_final = ramp(d, p.final_p_min, p.final_p_max, p.final_span_mm)
         log_final = np.log(p_final)
-        log_other = np.log1p(-p_final) - math.log(2.0)  # attention = distance = (1 - f) / 2
+        log_other = np.log1p(-p_final)  # attention = distance = (1 - f) / 2; the 1/2 below
 
-        # measurement model p(H_i | ...)
-        with np.errstate(divide="ignore"):
-            hold_mov = np.log((cur.held == mov).astype(np.float64))  # final or H_{i-1} = Mov
-            p_hold = ramp(prev.dist[mov], p.hold_p_min, p.hold_p_max, p.hold_span_mm)
-            ramp_h = np.where(cur.held == mov, np.log(p_hold),
-                              np.where(cur.held == 0, np.log1p(-p_hold), -np.inf))
-            # [interpretation] Mov = 0: both lines name H = 0, so p(H_i = 0) = 1
-            robot_h = np.log(np.full(mov.shape, float(cur.held == 0)))
-        log_h_open = np.where(prev.held == mov, hold_mov, np.where(mov == 0, robot_h, ramp_h))
+        # measurement model p(H_i | ...), as a table over Mov = 0..B
+        h_final = np.full(b + 1, -np.inf)  # T_i = final (or H_{i-1} = Mov): H_i = Mov
+        h_final[h_cur] = 0.0
+        p_hold = ramp(prev.dist, p.hold_p_min, p.hold_p_max, p.hold_span_mm)
+        h_open = np.full(b + 1, -np.inf)   # otherwise: f(D_{i-1}(Mov)) for H_i = Mov, else H = 0
+        if h_cur == 0:
+            h_open[1:] = np.log1p(-p_hold[1:])
+            h_open[0] = 0.0  # [interpretation] Mov = 0: both lines name H = 0: p(H_i = 0) = 1
+        else:
+            h_open[h_cur] = math.log(p_hold[h_cur])
+        h_open[h_prev] = h_final[h_prev]   # H_{i-1} = Mov: H_i = Mov with probability 1
+        hold_mov = h_final[mov]
 
-        # rel_i = WRT if H_i = Mov else Mov; index 0 (the robot) is never a ball j in 1..B
-        rel = np.where(cur.held == mov, wrt, mov)
-        log_uniform_theta = -b * _LOG_2PI                       # Θ(j) ~ U(-pi, pi], all j
-        sig_a = p.attention_sigma_rad
-        z = cur.theta[1:] / sig_a
-        log_att = -0.5 * z * z - _HALF_LOG_2PI - math.log(sig_a) - self._log_theta_mass
-        att_gain = np.concatenate([[0.0], log_att + _LOG_2PI])  # swap U for N at j = rel
-
+        # rel_i = WRT if H_i = Mov else Mov; gains are 0 at index 0 (the robot is no ball j)
+        rel = np.where(mov == h_cur, wrt, mov)
+        # Θ(j) ~ U(-pi, pi] for every j, except attention: Θ(rel) ~ N(0, 20°) on (-pi, pi]
+        z = cur.theta / p.attention_sigma_rad
+        att_gain = -0.5 * z * z + self._log_att_const
+        att_gain[0] = 0.0
         # D(j) ~ N(D_{i-1}(j), 500) by default; distance: D(rel) ~ N(max(D_{i-1} - 30, 0), 30)
-        x, x_prev = cur.dist[1:], prev.dist[1:]
-        default = log_normal_above_zero(x, x_prev, p.default_sigma_mm)
-        closer = log_normal_above_zero(x, np.maximum(x_prev - p.distance_step_mm, 0.0),
-                                       p.distance_sigma_mm)
-        dist_gain = np.concatenate([[0.0], closer - default])
-        base = default.sum()
+        default = log_normal_above_zero(cur.dist, prev.dist, p.default_sigma_mm)
+        closer = log_normal_above_zero(
+            cur.dist, np.maximum(prev.dist - p.distance_step_mm, 0.0), p.distance_sigma_mm)
+        dist_gain = closer - default
+        dist_gain[0] = 0.0
+        const = default[1:].sum() - b * _LOG_2PI
 
         open_ = np.empty((mov.size, 3))
         # [interpretation] final with no earlier final (n = 0): the default distance line
-        open_[:, FINAL] = log_final + hold_mov + log_uniform_theta + base
-        open_[:, ATTENTION] = log_other + log_h_open + log_uniform_theta + att_gain[rel] + base
-        open_[:, DISTANCE] = log_other + log_h_open + log_uniform_theta + base + dist_gain[rel]
+        open_[:, FINAL] = log_final + hold_mov + const
+        common = log_other + h_open[mov] + (const - math.log(2.0))
+        open_[:, ATTENTION] = common + att_gain[rel]
+        open_[:, DISTANCE] = common + dist_gain[rel]
 
-        # final after a first final at signal f: D(j) ~ N(mu_f(j), sigma_f(j)), n = m - f + 1
+        # final after a first final at signal f: D(j) ~ N(mu_f(j), sigma_f(j)), n = m - f + 1,
+        # for every key f = 1..m at once; the Θ(j) stay uniform
         m = context.m
-        n = (m - np.arange(m))[:, None].astype(np.float64)
-        sigma = np.sqrt((p.final_sigma0_mm**2 + context.m2[:m]) / (n + 1.0))
-        absorbed = (log_normal_above_zero(x, context.mean[:m], sigma).sum(axis=1)
-                    + log_uniform_theta)
+        var = (p.final_sigma0_mm**2 + context.m2[:, :m]) * context.inv_count(m)
+        absorbed = np.empty(m + 1)  # indexed by key; key 0 is not absorbed
+        absorbed[0] = np.nan
+        absorbed[1:] = log_normal_above_zero_sum(cur.dist[1:, None], context.mean[:, :m], var)
+        absorbed[1:] -= b * _LOG_2PI
         return Step(features=cur, open=open_, hold_mov=hold_mov, absorbed=absorbed)
 
     def log_open(self, step: Step, static: np.ndarray) -> np.ndarray:
@@ -241,21 +276,21 @@ class Woodward2009:
 
     def log_absorbed(self, step: Step, static: np.ndarray, key: np.ndarray) -> np.ndarray:
         # p(T_i = final | T_{i-1} = final) = 1; H_i = Mov; Θ uniform; D from past finals
-        return step.hold_mov[static] + step.absorbed[np.asarray(key) - 1]
+        return step.hold_mov[static] + step.absorbed[key]
 
     def accept(self, context: Context, step: Step) -> None:
-        m, x = context.m, step.features.dist[1:]
-        if m == context.mean.shape[0]:
-            for name in ("mean", "m2", "pair_sep"):
-                arr = getattr(context, name)
-                setattr(context, name, np.concatenate([arr, np.empty_like(arr)]))
-        # Welford: every key f <= m gains D_m+1; key m+1 starts with it alone
-        count = (m + 1 - np.arange(m))[:, None].astype(np.float64)  # counts after adding
-        delta = x - context.mean[:m]
-        context.mean[:m] += delta / count
-        context.m2[:m] += delta * (x - context.mean[:m])
-        context.mean[m] = x
-        context.m2[m] = 0.0
+        m, x = context.m, step.features.dist[1:, None]
+        if m == context.pair_sep.shape[0]:
+            context.mean = np.concatenate([context.mean, np.empty_like(context.mean)], axis=1)
+            context.m2 = np.concatenate([context.m2, np.empty_like(context.m2)], axis=1)
+            context.pair_sep = np.concatenate([context.pair_sep, np.empty_like(context.pair_sep)])
+        # Welford: every key f <= m gains D_{m+1}; key m+1 starts with it alone
+        mean, m2 = context.mean[:, :m], context.m2[:, :m]
+        delta = x - mean
+        mean += delta * context.inv_count(m)   # counts after adding: m - f + 2
+        m2 += delta * (x - mean)
+        context.mean[:, m] = x[:, 0]
+        context.m2[:, m] = 0.0
         context.pair_sep[m] = step.features.sep[self._mov, self._wrt]
         context.m = m + 1
         context.prev = step.features
