@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from sessions import random_session
 
 from bayesteach.inference import (
     ENGINES,
@@ -19,6 +18,7 @@ from bayesteach.inference import (
 )
 from bayesteach.models import Woodward2009, Woodward2009Params
 from bayesteach.snapshot import Snapshot
+from sessions import random_session
 
 
 def _run_both(model, start, signals):

@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from reference_woodward import reference_run
-from sessions import as_dict, random_session
 
 from bayesteach.inference import ENGINES, InconsistentEvidence
 from bayesteach.models import Woodward2009, Woodward2009Params
 from bayesteach.models.woodward2009 import ramp
 from bayesteach.snapshot import Snapshot
+from reference_woodward import reference_run
+from sessions import as_dict, random_session
 
 
 def _phi(z):

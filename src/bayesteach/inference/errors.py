@@ -14,8 +14,7 @@ class InconsistentEvidence(ValueError):
     def __init__(self, signal_index: int, detail: str = "") -> None:
         self.signal_index = signal_index
         self.detail = detail
-        msg = (f"inconsistent evidence: signal {signal_index} has zero probability under every"
-               " hypothesis")
+        msg = "inconsistent evidence: every hypothesis gives this signal probability zero"
         super().__init__(f"{msg} ({detail})" if detail else msg)
 
 

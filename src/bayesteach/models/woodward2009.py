@@ -191,6 +191,11 @@ class Woodward2009:
         # log N(θ; 0, σ) / mass - log U = -z²/2 + this
         self._log_att_const = -_HALF_LOG_2PI - math.log(sig) - log_mass + _LOG_2PI
 
+    @classmethod
+    def for_balls(cls, n_balls: int) -> Woodward2009:
+        """The paper's parameters in a room with ``n_balls`` balls."""
+        return cls(Woodward2009Params(n_balls=n_balls))
+
     @property
     def n_balls(self) -> int:
         return self.params.n_balls

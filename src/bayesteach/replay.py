@@ -1,0 +1,125 @@
+"""Run a model and an engine over a recorded session: what ``bayesteach infer`` reports.
+
+The same code serves the CLI, the teaching loop's check that a written file reproduces the
+in-loop posterior, and the web app's replay of past sessions.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from .inference import ENGINES, Engine, InconsistentEvidence, Posterior
+from .models import MODELS, LearnedTask
+from .session import Session
+
+__all__ = ["SignalReport", "InferenceReport", "make_model", "make_engine", "infer_session",
+           "signal_report"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SignalReport:
+    """The posterior right after one signal (infer-json.md, ``signals[i]``)."""
+
+    signal: int                      # 1-based, in file order, rejected ones included
+    t: float
+    accepted: bool
+    reason: str | None = None
+    marginals: dict[str, dict[int, float]] | None = None   # e.g. {"mov": {0: .3, ...}}
+    type: dict[str, float] | None = None
+    entropy_bits: dict[str, float] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"signal": self.signal, "t": self.t, "accepted": self.accepted}
+        if not self.accepted:
+            out["reason"] = self.reason
+            return out
+        for name, m in (self.marginals or {}).items():
+            out[name] = {str(k): v for k, v in m.items()}
+        out["type"] = dict(self.type or {})
+        out["entropy_bits"] = dict(self.entropy_bits or {})
+        return out
+
+
+@dataclass(frozen=True)
+class InferenceReport:
+    model: str
+    engine: str
+    signals: list[SignalReport]
+    learned: LearnedTask
+    posterior: Posterior
+
+    def to_json(self) -> dict[str, Any]:
+        lt = self.learned
+        return {
+            "model": self.model,
+            "engine": self.engine,
+            "signals": [s.to_json() for s in self.signals],
+            "learned": {"mov": lt.mov, "wrt": lt.wrt, "distance_mm": lt.distance_mm,
+                        "probability": lt.probability},
+        }
+
+
+def make_model(name: str, n_balls: int) -> Any:
+    """A registered model for a room with ``n_balls`` balls."""
+    return MODELS[name].for_balls(n_balls)
+
+
+def make_engine(name: str, model: Any, start: Any, **options: Any) -> Engine:
+    """A registered engine; ``options`` are that engine's keyword parameters."""
+    return ENGINES[name](model, start, **options)
+
+
+def signal_report(index: int, t: float, engine: Engine) -> SignalReport:
+    """Summarise ``engine``'s posterior after an accepted signal."""
+    post = engine.posterior()
+    names = engine.model.static_names
+    return SignalReport(
+        signal=index, t=t, accepted=True,
+        marginals={n: post.marginal(n) for n in names},
+        type=post.type_marginal(),
+        entropy_bits={n: post.entropy(n) for n in names},
+    )
+
+
+def infer_session(
+    session: Session,
+    model_name: str = "woodward2009",
+    engine_name: str = "collapsed",
+    *,
+    engine_options: dict[str, Any] | None = None,
+    on_signal: Callable[[SignalReport], None] | None = None,
+) -> InferenceReport:
+    """Filter every signal of ``session`` the model knows, in file order.
+
+    Signals of a kind the model does not know are skipped with a warning (session-format.md).
+    A signal with inconsistent evidence is reported as rejected and inference continues.
+    """
+    model = make_model(model_name, session.header.n_balls)
+    engine = make_engine(engine_name, model, session.start, **(engine_options or {}))
+    known = getattr(model, "signal_kinds", frozenset({"reward"}))
+    reports: list[SignalReport] = []
+    skipped: dict[str, int] = {}
+    for ev in session.signals(kind=None):
+        if ev.kind not in known:
+            skipped[ev.kind] = skipped.get(ev.kind, 0) + 1
+            continue
+        index = len(reports) + 1
+        try:
+            engine.update(ev.snapshot)
+        except InconsistentEvidence as exc:
+            rep = SignalReport(signal=index, t=ev.t, accepted=False, reason=str(exc))
+        else:
+            rep = signal_report(index, ev.t, engine)
+        reports.append(rep)
+        if on_signal is not None:
+            on_signal(rep)
+    for kind, n in skipped.items():
+        log.warning("model %s ignores %d signal(s) of unknown kind %r", model_name, n, kind)
+    post = engine.posterior()
+    return InferenceReport(model=model_name, engine=engine_name, signals=reports,
+                           learned=model.learned_task(post, engine.context), posterior=post)
