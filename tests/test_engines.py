@@ -129,7 +129,7 @@ def test_enumerate_refuses_past_its_memory_cap():
 
 
 def test_unknown_engine_lists_the_valid_ones():
-    with pytest.raises(KeyError, match="valid: collapsed, enumerate"):
+    with pytest.raises(KeyError, match="valid: collapsed, enumerate"):  # and others
         ENGINES["naive"]
 
 

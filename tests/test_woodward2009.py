@@ -14,6 +14,8 @@ from bayesteach.snapshot import Snapshot
 from reference_woodward import reference_run
 from sessions import as_dict, random_session
 
+EXACT_ENGINES = ("enumerate", "collapsed")
+
 
 def _phi(z):
     return math.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
@@ -84,7 +86,7 @@ def test_engines_match_literal_reference(seed, n_balls):
     start, signals = random_session(rng, n_balls, 4)
     ref = reference_run(as_dict(start), [as_dict(s) for s in signals], params)
     model = Woodward2009(params)
-    for name in ENGINES:
+    for name in EXACT_ENGINES:
         eng = ENGINES[name](model, start)
         for snap, r in zip(signals, ref, strict=True):
             if r is None:
@@ -133,7 +135,7 @@ def test_inconsistent_signal_leaves_posterior_untouched():
     start = Snapshot([1300, 1400, 0], [[500, 800], [2200, 900], [1500, 2400]], 0)
     held1 = Snapshot([600, 800, math.pi], [[500, 800], [2200, 900], [1500, 2400]], 1)
     held2 = Snapshot([2100, 900, 0], [[500, 800], [2200, 900], [1500, 2400]], 2)
-    for name in ENGINES:
+    for name in EXACT_ENGINES:
         eng = ENGINES[name](model, start)
         eng.update(held1)
         eng.update(held1)  # H_{i-1} = Mov now forces H_i = Mov for every live hypothesis

@@ -13,6 +13,8 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import numpy as np
+
 from . import __version__
 
 __all__ = ["main"]
@@ -80,6 +82,143 @@ def cmd_infer(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---- simulate / demo -------------------------------------------------------------------------
+def _open_store(args: argparse.Namespace) -> Any:
+    from .store import Store, default_db_path
+
+    if getattr(args, "no_store", False):
+        return None
+    return Store(args.db if args.db else default_db_path())
+
+
+def _simulate(args: argparse.Namespace, *, on_signal: Callable | None = None,
+              world: Any = None) -> Any:
+    from .teaching import TEACHERS, StoreSink, Task, simulate
+    from .world.physics import WorldParams
+
+    wp = WorldParams(n_balls=args.balls)
+    task = Task(mov=args.mov, wrt=args.wrt, distance_mm=args.distance)
+    if task.mov > wp.n_balls or task.wrt > wp.n_balls:
+        raise UsageError(f"--mov/--wrt must name balls 0..{wp.n_balls} / 1..{wp.n_balls}")
+    teacher = TEACHERS[args.teacher](task, np.random.default_rng([args.seed, 1]))
+    store = _open_store(args)
+    sink = StoreSink(store) if store is not None else None
+    try:
+        result = simulate(task, teacher, args.seed, world_params=wp, world=world,
+                          engine=args.engine, sink=sink, on_signal=on_signal)
+    finally:
+        if store is not None:
+            store.close()
+    if sink is not None:
+        result.extra["session_id"] = sink.session_id
+    return result
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .session import write_session
+
+    result = _simulate(args)
+    write_session(result.session, args.out)
+    if args.json:
+        json.dump(result.summary(), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        _print_summary(result, sys.stdout)
+        print(f"session written to {args.out}", file=sys.stdout)
+    return 0
+
+
+def _print_summary(result: Any, out: Any) -> None:
+    s = result.summary()
+    lt, tr, ex = s["learned"], s["truth"], s["execution"]
+    d = "?" if lt["distance_mm"] is None else f"{lt['distance_mm']:.0f} mm"
+    print(f"truth:    move {tr['mov']} to {tr['distance_mm']:.0f} mm from {tr['wrt']}", file=out)
+    print(f"learned:  move {lt['mov']} to {d} from {lt['wrt']} "
+          f"({100 * lt['probability']:.0f} % sure) after {s['signals']} rewards in "
+          f"{s['teaching_time_s']:.0f} s of teaching", file=out)
+    if ex["separation_mm"] is not None:
+        err = "" if ex["error_mm"] is None else f", error {ex['error_mm']:.0f} mm"
+        print(f"executed: separation {ex['separation_mm']:.0f} mm ({ex['status']}{err})",
+              file=out)
+    else:
+        print(f"executed: {ex['status']}", file=out)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .session import write_session
+    from .teaching.progress import LiveProgress
+    from .viz import save_figures
+    from .world.physics import WorldParams, initial
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    # the paper's room: the robot starts at (1300, 1400) mm (Fig. 3)
+    world = initial(WorldParams(n_balls=args.balls), None, robot=[1300.0, 1400.0, 0.0],
+                    balls=PAPER_BALLS[: args.balls]) if args.balls == 3 else None
+    with LiveProgress(n_balls=args.balls, enabled=not args.quiet) as live:
+        result = _simulate(args, on_signal=live.update, world=world)
+    session_path = out / "session.jsonl"
+    write_session(result.session, session_path)
+    write_session(result.execution.session, out / "execution.jsonl")
+    from .replay import infer_session
+
+    report = infer_session(result.session, engine_name=args.engine)
+    figures = save_figures(out, result.session, report, result.execution.session)
+    summary = {**result.summary(), "seed": args.seed, "teacher": args.teacher,
+               "session_file": str(session_path),
+               "figures": {k: str(v) for k, v in figures.items()},
+               "wall_time_s": result.wall_time_s,
+               "speedup_vs_real_time": result.teaching_time_s / max(result.wall_time_s, 1e-9)}
+    if "session_id" in result.extra:
+        summary["session_id"] = result.extra["session_id"]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    _print_summary(result, sys.stdout)
+    print(f"wrote {session_path}, {out / 'summary.json'} and {len(figures)} figures in {out}/")
+    return 0
+
+
+#: the demo's room (mm): ball 1 to be moved to a foot from ball 2, as in the paper
+PAPER_BALLS = [[700.0, 2000.0], [2300.0, 1000.0], [1550.0, 2550.0]]
+
+
+# ---- sessions ------------------------------------------------------------------------------
+def cmd_sessions(args: argparse.Namespace) -> int:
+    store = _open_store(args)
+    try:
+        if args.action == "list":
+            rows = store.list()
+            if not rows:
+                print(f"no sessions in {store.path}")
+            for r in rows:
+                task = r.meta.get("task", {})
+                what = (f"task {task.get('mov')}->{task.get('wrt')} @ "
+                        f"{task.get('distance_mm')} mm" if task else "")
+                print(f"{r.id:>5}  {r.created}  {r.source:<10} {r.n_signals:>4} signals  "
+                      f"{r.duration_s:8.1f} s  {'ended' if r.ended else 'open ':<5}  "
+                      f"{r.meta.get('teacher', '')} {what}".rstrip())
+        elif args.action == "show":
+            if args.id is None:
+                raise UsageError("sessions show needs a session ID")
+            for line in _session_lines(store.get(args.id)):
+                print(line)
+        else:
+            if args.id is None or args.out is None:
+                raise UsageError("sessions export needs a session ID and --out FILE")
+            store.export(args.id, args.out)
+            print(f"session {args.id} written to {args.out}")
+    finally:
+        store.close()
+    return 0
+
+
+def _session_lines(session: Any) -> list[str]:
+    from .session import session_lines
+
+    return session_lines(session)
+
+
 # ---- parser ----------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     from .inference import ENGINES
@@ -104,6 +243,48 @@ def build_parser() -> argparse.ArgumentParser:
     inf.add_argument("--json", action="store_true", help="print JSON instead of a table")
     inf.set_defaults(func=cmd_infer)
 
+    def add_task_args(q: argparse.ArgumentParser, *, mov: int | None, wrt: int | None,
+                      distance: float | None) -> None:
+        from .teaching import TEACHERS
+
+        q.add_argument("--mov", type=int, default=mov, required=mov is None,
+                       help="the ball to move (0: the robot itself)")
+        q.add_argument("--wrt", type=int, default=wrt, required=wrt is None,
+                       help="the ball it is moved with respect to")
+        q.add_argument("--distance", type=float, default=distance, required=distance is None,
+                       help="the separation to teach, mm")
+        q.add_argument("--teacher", default="shaping", choices=sorted(TEACHERS))
+        q.add_argument("--seed", type=int, default=3)
+        q.add_argument("--balls", type=int, default=3, help="number of balls (>= 2)")
+        q.add_argument("--engine", default="collapsed", choices=sorted(ENGINES))
+        q.add_argument("--db", default=None, help="session store (default: user data dir)")
+        q.add_argument("--no-store", action="store_true", help="do not save to the store")
+
+    sim = sub.add_parser("simulate", help="one teaching session with a simulated teacher",
+                         description="Simulate a teaching session (a simulated teacher and "
+                                     "the robot acting on its posterior), write its session "
+                                     "file, then execute the learned task.")
+    add_task_args(sim, mov=None, wrt=None, distance=None)
+    sim.add_argument("--out", required=True, help="session file to write (JSON Lines)")
+    sim.add_argument("--json", action="store_true", help="print a JSON summary")
+    sim.set_defaults(func=cmd_simulate)
+
+    demo = sub.add_parser("demo", help="the paper's demonstration, with figures",
+                          description="Teach the paper's task (ball 1 to one foot, 305 mm, "
+                                      "from ball 2) with the shaping teacher; show progress; "
+                                      "write the session, a summary and figures.")
+    add_task_args(demo, mov=1, wrt=2, distance=305.0)
+    demo.add_argument("--out", default="out", help="output directory (default: out/)")
+    demo.add_argument("--quiet", action="store_true", help="no live progress display")
+    demo.set_defaults(func=cmd_demo)
+
+    ses = sub.add_parser("sessions", help="list, show or export stored sessions")
+    ses.add_argument("action", choices=["list", "show", "export"])
+    ses.add_argument("id", nargs="?", type=int, help="session ID (show, export)")
+    ses.add_argument("--out", help="file to export to")
+    ses.add_argument("--db", default=None, help="session store (default: user data dir)")
+    ses.set_defaults(func=cmd_sessions)
+
     for register in _EXTRA_COMMANDS:
         register(sub)
     return p
@@ -115,6 +296,7 @@ _EXTRA_COMMANDS: list[Callable[[Any], None]] = []
 
 def main(argv: Sequence[str] | None = None) -> int:
     from .session import SessionFormatError
+    from .store import StoreError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -122,7 +304,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args) or 0)
-    except SessionFormatError as exc:
+    except (SessionFormatError, StoreError) as exc:
         print(str(exc), file=sys.stderr)
     except (UsageError, ValueError, KeyError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc

@@ -17,12 +17,13 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 from scipy.special import log_ndtr, ndtr
+from scipy.stats import truncnorm
 
 from ..geometry import separations, wrap_angle
 from ..inference.posterior import Posterior
 from ..snapshot import Snapshot
 
-__all__ = ["Woodward2009", "Woodward2009Params", "LearnedTask", "ramp"]
+__all__ = ["Woodward2009", "Woodward2009Params", "LearnedTask", "Prediction", "ramp"]
 
 FINAL, ATTENTION, DISTANCE = 0, 1, 2
 TYPE_NAMES = ("final", "attention", "distance")
@@ -109,6 +110,23 @@ class LearnedTask:
     wrt: int
     distance_mm: float | None
     probability: float
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """A sampled next signal (VI.J): what the robot should make the world look like."""
+
+    mov: int
+    wrt: int
+    type: int          # index into TYPE_NAMES
+    held: int          # H_{i+1}
+    rel: int           # the relevant ball under (Mov, WRT, H_{i+1}); 0 if none
+    dist: np.ndarray   # (B+1,) D_{i+1}(j), dist[0] = 0
+    theta: np.ndarray  # (B+1,) Θ_{i+1}(j), theta[0] = 0
+
+    @property
+    def type_name(self) -> str:
+        return TYPE_NAMES[self.type]
 
 
 @dataclass(frozen=True, eq=False)
@@ -299,6 +317,50 @@ class Woodward2009:
         context.pair_sep[m] = step.features.sep[self._mov, self._wrt]
         context.m = m + 1
         context.prev = step.features
+
+    # ---- prediction (action selection, VI.J) -------------------------------------------
+    def sample_next(self, static: int, key: int, context: Context,
+                    rng: np.random.Generator) -> Prediction:
+        """Sample ``T_{i+1}, H_{i+1}, D_{i+1}, Θ_{i+1}`` in that order (model.md, VI.J).
+
+        Conditioned on a posterior sample: static hypothesis ``static`` and merge key ``key``
+        (the index of its first final signal, 0 if none), and on the last accepted signal
+        held in ``context``.
+        """
+        p, prev, b = self.params, context.prev, self.n_balls
+        mov, wrt = (int(v) for v in self.static_values[static])
+        # T_{i+1}: final is absorbing; otherwise the ramp over the distance still to cover
+        if key >= 1:
+            t = FINAL
+        else:
+            d = prev.dist[wrt] if prev.held == mov else prev.dist[mov] + prev.sep[mov, wrt]
+            p_final = float(ramp(d, p.final_p_min, p.final_p_max, p.final_span_mm))
+            t = int(rng.choice(3, p=[p_final, (1 - p_final) / 2, (1 - p_final) / 2]))
+        # H_{i+1}
+        if t == FINAL or prev.held == mov or mov == 0:
+            held = mov
+        else:
+            p_hold = float(ramp(prev.dist[mov], p.hold_p_min, p.hold_p_max, p.hold_span_mm))
+            held = mov if rng.random() < p_hold else 0
+        rel = wrt if held == mov else mov
+        # D_{i+1}(j): truncated normals; Θ_{i+1}(j): uniform, or N(0, 20°) at rel on attention
+        mu = prev.dist[1:].copy()
+        sigma = np.full(b, p.default_sigma_mm)
+        if t == FINAL and key >= 1:
+            n = context.m - key + 1
+            mu = context.mean[:, key - 1].copy()
+            sigma = np.sqrt((p.final_sigma0_mm**2 + context.m2[:, key - 1]) / (n + 1))
+        elif t == DISTANCE and rel >= 1:
+            mu[rel - 1] = max(prev.dist[rel] - p.distance_step_mm, 0.0)
+            sigma[rel - 1] = p.distance_sigma_mm
+        dist = np.zeros(b + 1)
+        dist[1:] = truncnorm.rvs(-mu / sigma, np.inf, loc=mu, scale=sigma, random_state=rng)
+        theta = np.zeros(b + 1)
+        theta[1:] = rng.uniform(-math.pi, math.pi, size=b)
+        if t == ATTENTION and rel >= 1:
+            lim = math.pi / p.attention_sigma_rad
+            theta[rel] = truncnorm.rvs(-lim, lim, scale=p.attention_sigma_rad, random_state=rng)
+        return Prediction(mov=mov, wrt=wrt, type=t, held=held, rel=rel, dist=dist, theta=theta)
 
     # ---- the learned task -----------------------------------------------------------------
     def learned_task(self, posterior: Posterior, context: Context) -> LearnedTask:

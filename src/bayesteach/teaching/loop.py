@@ -1,0 +1,338 @@
+"""A teaching session: the simulated room, the robot acting on its posterior, and presses.
+
+:class:`TeachingLoop` is the robot's side. It advances the world one physics step at a time
+(:meth:`~TeachingLoop.step`), takes a reward whenever one arrives (:meth:`~TeachingLoop.press`:
+from a simulated teacher here, from a person's spacebar in the web app), updates the posterior
+with the ``collapsed`` engine (by default), re-plans as the paper says (on each reward, or 3 s
+after reaching the state it last aimed for), and records everything as session events.
+After teaching, :meth:`~TeachingLoop.execute` performs the learned task (paper Fig. 4).
+
+:func:`simulate` joins a loop and a simulated teacher, headless and as fast as it computes.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..geometry import separations
+from ..inference import InconsistentEvidence
+from ..models import LearnedTask
+from ..replay import SignalReport, make_engine, make_model, signal_report
+from ..session import EndEvent, Event, Header, Session, SignalEvent, StateEvent
+from ..snapshot import Snapshot
+from ..world.controller import Approach, Capture, Carry, GoalStatus, plan
+from ..world.physics import STOP, WorldParams, WorldState, initial, observe, transition
+from .actions import SELECTORS, Plan
+from .teachers import Task, Teacher
+
+__all__ = ["LoopParams", "TeachingLoop", "Execution", "SimulationResult", "StoreSink",
+           "simulate"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class LoopParams:
+    """How the robot behaves around its controller (defaults from paper VI.J)."""
+
+    replan_wait_s: float = 3.0      # re-plan this long after reaching the aimed-for state
+    goal_timeout_s: float = 30.0    # give up on a goal not reached in this time; re-plan
+    record_hz: float = 5.0          # trajectory samples per second in the session file
+    max_teaching_s: float = 900.0   # a simulated session stops here if the teacher has not
+    execution_timeout_s: float = 120.0
+
+    def __post_init__(self) -> None:
+        for name in ("replan_wait_s", "goal_timeout_s", "record_hz", "max_teaching_s",
+                     "execution_timeout_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Execution:
+    """The robot performing the learned task from the room's start layout (Fig. 4)."""
+
+    session: Session
+    status: str                 # "reached", "failed", "timeout" or "not executable"
+    separation_mm: float | None  # achieved dist(Mov*, WRT*) at the end
+    error_mm: float | None      # |achieved - target| for the task given as target
+
+
+class TeachingLoop:
+    """The robot's side of a teaching session.
+
+    Parameters
+    ----------
+    world : WorldState
+        The room when teaching starts.
+    world_params : WorldParams
+    rng : numpy.random.Generator
+        Action selection's randomness (posterior and predictive samples).
+    model : str
+        A registered model name.
+    engine : str
+    selector : str
+        A registered action selector.
+    camera_rng : numpy.random.Generator, optional
+        Camera noise (``world_params.camera_noise_*``) for what the robot sees.
+    params : LoopParams, optional
+    meta : dict, optional
+        Free-form header metadata for the session file.
+    sink : callable, optional
+        Called as ``sink(header, event)`` with every event as it is recorded, e.g. a
+        :class:`StoreSink` that commits each one to the session store.
+    """
+
+    def __init__(self, world: WorldState, world_params: WorldParams, rng: np.random.Generator,
+                 *, model: str = "woodward2009", engine: str = "collapsed",
+                 engine_options: dict[str, Any] | None = None, selector: str = "sample",
+                 camera_rng: np.random.Generator | None = None,
+                 params: LoopParams | None = None, meta: dict[str, Any] | None = None,
+                 sink: Callable[[Header, Event], None] | None = None) -> None:
+        self.world_params = world_params
+        self.params = params if params is not None else LoopParams()
+        self.rng = rng
+        self.camera_rng = camera_rng
+        self.world = world
+        self.start_world = world
+        self.model = make_model(model, world_params.n_balls)
+        self.selector = SELECTORS[selector]()
+        self.header = Header(balls=tuple(range(1, world_params.n_balls + 1)),
+                             room=(world_params.room_width, world_params.room_height),
+                             meta=dict(meta or {}))
+        self.events: list[Event] = []
+        self._sink = sink
+        start = self.snapshot()
+        self.engine = make_engine(engine, self.model, start, **(engine_options or {}))
+        self.reports: list[SignalReport] = []
+        self._record(StateEvent(world.t, start))
+        self._next_record = world.t + 1.0 / self.params.record_hz
+        self.plan: Plan
+        self._replan()
+
+    # ---- what the robot sees ----------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self.world.t
+
+    def snapshot(self) -> Snapshot:
+        """What the overhead camera reports now (noisy if a camera rng was given)."""
+        return observe(self.world, self.world_params, self.camera_rng)
+
+    # ---- the loop ---------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance the world by one physics step, driving toward the current plan."""
+        p = self.params
+        action = STOP
+        if self._goal < len(self.plan.goals):
+            seen = self.snapshot() if self.camera_rng is not None else self.world
+            status, action = plan(seen, self.plan.goals[self._goal], self.world_params)
+            if status is GoalStatus.REACHED:
+                self._goal += 1
+                self._goal_since = self.t
+                if self._goal == len(self.plan.goals):
+                    self._waiting_since = self.t
+            elif status is GoalStatus.FAILED or self.t - self._goal_since > p.goal_timeout_s:
+                log.debug("goal %s %s at t=%.2f: re-planning", self.plan.goals[self._goal],
+                          status.value, self.t)
+                self._replan()
+                action = STOP
+        elif self.t - self._waiting_since >= p.replan_wait_s:
+            self._replan()
+        w = self.world
+        if action is STOP and w.speed == 0.0 and w.turn_rate == 0.0:
+            # at rest and told to stay: the physics would return the same world
+            self.world = _at_time(w, w.t + self.world_params.dt)
+        else:
+            self.world = transition(w, action, self.world_params)
+        if self.t >= self._next_record - 1e-9:
+            self._record(StateEvent(self.t, self.snapshot()))
+            self._next_record += 1.0 / p.record_hz
+
+    def press(self, kind: str = "reward") -> SignalReport:
+        """A reward arrives now: record it, update the posterior, re-plan (VI.J)."""
+        snap = self.snapshot()
+        self._record(SignalEvent(self.t, kind, snap))
+        index = len(self.reports) + 1
+        try:
+            self.engine.update(snap)
+        except InconsistentEvidence as exc:
+            rep = SignalReport(signal=index, t=self.t, accepted=False, reason=str(exc))
+        else:
+            rep = signal_report(index, self.t, self.engine)
+        self.reports.append(rep)
+        self._replan()
+        return rep
+
+    def learned(self) -> LearnedTask:
+        return self.model.learned_task(self.engine.posterior(), self.engine.context)
+
+    def finish(self) -> Session:
+        """Close the teaching session (an ``end`` event) and return it."""
+        if not self.events or not isinstance(self.events[-1], EndEvent):
+            self._record(EndEvent(self.t))
+        return Session(self.header, list(self.events))
+
+    def session(self) -> Session:
+        return Session(self.header, list(self.events))
+
+    # ---- execution of the learned task (Fig. 4) ----------------------------------------------
+    def execute(self, target: Task | None = None, *, from_start: bool = True) -> Execution:
+        """Perform the learned task: capture Mov*, bring it to d* from WRT*.
+
+        Runs from the room's start layout (``from_start``) or from the current world.
+        ``target`` (the true task, when known) is what ``error_mm`` is measured against:
+        the final ``|dist(Mov, WRT) - distance|`` of that task; without it, of the learned one.
+        """
+        lt = self.learned()
+        world = self.start_world if from_start else self.world
+        world = _at_time(world, 0.0)
+        events: list[Event] = [StateEvent(0.0, observe(world, self.world_params))]
+        ref = target if target is not None else (
+            Task(lt.mov, lt.wrt, lt.distance_mm) if lt.distance_mm is not None else None)
+        if lt.distance_mm is None:
+            return Execution(Session(self.header, events), "not executable", None, None)
+        goals = ([Approach(lt.wrt, lt.distance_mm)] if lt.mov == 0 else
+                 [Capture(lt.mov), Carry(lt.wrt, lt.distance_mm)])
+        status, next_rec = "reached", 1.0 / self.params.record_hz
+        for goal in goals:
+            while True:
+                st, action = plan(world, goal, self.world_params)
+                if st is GoalStatus.FAILED:
+                    status = "failed"
+                    break
+                if st is GoalStatus.REACHED:
+                    break
+                if world.t >= self.params.execution_timeout_s:
+                    status = "timeout"
+                    break
+                world = transition(world, action, self.world_params)
+                if world.t >= next_rec - 1e-9:
+                    events.append(StateEvent(world.t, observe(world, self.world_params)))
+                    next_rec += 1.0 / self.params.record_hz
+            if status != "reached":
+                break
+        final = observe(world, self.world_params)
+        events += [StateEvent(world.t, final), EndEvent(world.t)]
+        sep = separations(final)
+        achieved = float(sep[lt.mov, lt.wrt])
+        error = None if ref is None else abs(float(sep[ref.mov, ref.wrt]) - ref.distance_mm)
+        return Execution(Session(self.header, events), status, achieved, error)
+
+    # ---- internals ----------------------------------------------------------------------------
+    def _record(self, event: Event) -> None:
+        self.events.append(event)
+        if self._sink is not None:
+            self._sink(self.header, event)
+
+    def _replan(self) -> None:
+        self.plan = self.selector.select(self.engine.posterior(), self.model,
+                                         self.engine.context, self.snapshot(), self.rng)
+        self._goal = 0
+        self._goal_since = self.t
+        self._waiting_since = self.t
+        log.debug("t=%.2f plan %s (%s)", self.t, self.plan.goals,
+                  self.plan.prediction.type_name)
+
+
+class StoreSink:
+    """Commit every event of a session to a :class:`~bayesteach.store.Store` as it happens.
+
+    The session row is created on the first event, so a crash loses no committed signal.
+    """
+
+    def __init__(self, store: Any, source: str = "simulated") -> None:
+        self.store, self.source = store, source
+        self.session_id: int | None = None
+
+    def __call__(self, header: Header, event: Event) -> None:
+        if self.session_id is None:
+            self.session_id = self.store.create(header, source=self.source)
+        self.store.append(self.session_id, event)
+
+
+def _at_time(w: WorldState, t: float) -> WorldState:
+    return WorldState(robot=w.robot, balls=w.balls, held=w.held, released=w.released,
+                      speed=w.speed, turn_rate=w.turn_rate, t=t)
+
+
+@dataclass
+class SimulationResult:
+    truth: Task
+    teacher: str
+    seed: int
+    session: Session
+    execution: Execution
+    learned: LearnedTask
+    reports: list[SignalReport]
+    teaching_time_s: float
+    wall_time_s: float = 0.0
+    gave_up: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_signals(self) -> int:
+        return len(self.reports)
+
+    def summary(self) -> dict[str, Any]:
+        """The ``bayesteach simulate --json`` object."""
+        lt, ex = self.learned, self.execution
+        return {
+            "truth": {"mov": self.truth.mov, "wrt": self.truth.wrt,
+                      "distance_mm": self.truth.distance_mm},
+            "learned": {"mov": lt.mov, "wrt": lt.wrt, "distance_mm": lt.distance_mm,
+                        "probability": lt.probability},
+            "signals": self.n_signals,
+            "teaching_time_s": self.teaching_time_s,
+            "execution": {"separation_mm": ex.separation_mm, "error_mm": ex.error_mm,
+                          "status": ex.status},
+        }
+
+
+def simulate(task: Task, teacher: Teacher, seed: int, *,
+             world_params: WorldParams | None = None, world: WorldState | None = None,
+             engine: str = "collapsed", selector: str = "sample",
+             params: LoopParams | None = None,
+             sink: Callable[[Header, Event], None] | None = None,
+             on_signal: Callable[[TeachingLoop, SignalReport], None] | None = None,
+             meta: dict[str, Any] | None = None) -> SimulationResult:
+    """One teaching session with a simulated teacher, then execution of the learned task.
+
+    Randomness: ``SeedSequence(seed)`` is split into the room layout, the robot's action
+    selection and the camera; the teacher carries its own generator.
+    """
+    import time
+
+    wall0 = time.perf_counter()
+    wp = world_params if world_params is not None else WorldParams()
+    s_layout, s_robot, s_camera = np.random.SeedSequence(seed).spawn(3)
+    if world is None:
+        world = initial(wp, np.random.default_rng(s_layout))
+    camera = np.random.default_rng(s_camera) if (wp.camera_noise_mm or wp.camera_noise_rad) \
+        else None
+    info = {"teacher": teacher.name, "seed": seed, "engine": engine, "selector": selector,
+            "task": {"mov": task.mov, "wrt": task.wrt, "distance_mm": task.distance_mm}}
+    loop = TeachingLoop(world, wp, np.random.default_rng(s_robot), engine=engine,
+                        selector=selector, camera_rng=camera, params=params,
+                        meta={**info, **(meta or {})}, sink=sink)
+    limit = loop.params.max_teaching_s
+    while not teacher.satisfied and loop.t < limit:
+        loop.step()
+        if teacher.observe(loop.t, observe(loop.world, wp)):
+            rep = loop.press()
+            if on_signal is not None:
+                on_signal(loop, rep)
+    session = loop.finish()
+    execution = loop.execute(task)
+    return SimulationResult(
+        truth=task, teacher=teacher.name, seed=seed, session=session, execution=execution,
+        learned=loop.learned(), reports=loop.reports, teaching_time_s=loop.t,
+        wall_time_s=time.perf_counter() - wall0,
+        gave_up=bool(getattr(teacher, "gave_up", False)) or loop.t >= limit)
