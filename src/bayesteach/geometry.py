@@ -6,11 +6,13 @@ teachers and the figures all call these.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .snapshot import Snapshot
 
-__all__ = ["wrap_angle", "distances", "bearings", "separations"]
+__all__ = ["wrap_angle", "distances", "bearings", "separations", "separation"]
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
@@ -32,5 +34,15 @@ def bearings(snap: Snapshot) -> np.ndarray:
 
 def separations(snap: Snapshot) -> np.ndarray:
     """``(B+1, B+1)`` matrix ``dist(a, b)`` with index 0 the robot: ``dist(0, b) = D(b)``."""
-    pts = np.vstack([snap.robot[:2], snap.balls])
-    return np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    pts = np.empty((snap.balls.shape[0] + 1, 2))
+    pts[0] = snap.robot[:2]
+    pts[1:] = snap.balls
+    d = pts[:, None, :] - pts[None, :, :]
+    return np.hypot(d[..., 0], d[..., 1])
+
+
+def separation(snap: Snapshot, a: int, b: int) -> float:
+    """``dist(a, b)`` for one pair (0 is the robot), without building the matrix."""
+    pa = snap.robot[:2] if a == 0 else snap.balls[a - 1]
+    pb = snap.robot[:2] if b == 0 else snap.balls[b - 1]
+    return math.hypot(pa[0] - pb[0], pa[1] - pb[1])

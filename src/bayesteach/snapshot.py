@@ -49,6 +49,15 @@ class Snapshot:
         object.__setattr__(self, "balls", balls)
         object.__setattr__(self, "held", held)
 
+    @classmethod
+    def trusted(cls, robot: np.ndarray, balls: np.ndarray, held: int) -> Snapshot:
+        """A snapshot of arrays already valid and read-only (the simulator's), unchecked."""
+        snap = object.__new__(cls)
+        object.__setattr__(snap, "robot", robot)
+        object.__setattr__(snap, "balls", balls)
+        object.__setattr__(snap, "held", held)
+        return snap
+
     @property
     def n_balls(self) -> int:
         return self.balls.shape[0]

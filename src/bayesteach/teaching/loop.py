@@ -27,7 +27,15 @@ from ..replay import SignalReport, make_engine, make_model, signal_report
 from ..session import EndEvent, Event, Header, Session, SignalEvent, StateEvent
 from ..snapshot import Snapshot
 from ..world.controller import Approach, Capture, Carry, GoalStatus, plan
-from ..world.physics import STOP, WorldParams, WorldState, initial, observe, transition
+from ..world.physics import (
+    STOP,
+    WorldParams,
+    WorldState,
+    _state,
+    initial,
+    observe,
+    transition,
+)
 from .actions import SELECTORS, Plan
 from .teachers import Task, Teacher
 
@@ -259,8 +267,8 @@ class StoreSink:
 
 
 def _at_time(w: WorldState, t: float) -> WorldState:
-    return WorldState(robot=w.robot, balls=w.balls, held=w.held, released=w.released,
-                      speed=w.speed, turn_rate=w.turn_rate, t=t)
+    """The same (already valid) world at another time."""
+    return _state(w.robot, w.balls, w.held, w.released, w.speed, w.turn_rate, t)
 
 
 @dataclass

@@ -60,7 +60,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..geometry import bearings, distances, separations
+from ..geometry import bearings, distances, separation
 from ..registry import Registry
 from ..snapshot import Snapshot
 
@@ -164,7 +164,7 @@ class Task:
         This is model.md's ``dist(a, b)`` with ``dist(0, b) = D(b)``.
         """
         self.check_fits(snap)
-        return float(separations(snap)[self.mov, self.wrt])
+        return separation(snap, self.mov, self.wrt)
 
     def achieved(self, snap: Snapshot, tolerance_mm: float) -> bool:
         """Whether ``snap`` shows the task done to within ``tolerance_mm``.
@@ -203,6 +203,7 @@ _RULES = {
     "delay_sigma": (_finite(0.0, True), "a finite number >= 0"),
     "face_tolerance_deg": (_finite(0.0, False, 180.0, False), "a number in (0, 180)"),
     "face_hysteresis_deg": (_finite(0.0, True, 180.0, False), "a number in [0, 180)"),
+    "facing_presses_per_phase": (lambda v: _is_int(v) and v >= 0, "an int >= 0"),
     "progress_mm": (_finite(0.0, False), "a finite number > 0"),
     "reshape_after_drop": (lambda v: isinstance(v, bool), "a bool"),
     "shaping": (lambda v: isinstance(v, ShapingParams), "a ShapingParams"),
@@ -334,6 +335,10 @@ class ShapingParams(ButtonParams):
     face_hysteresis_deg : float, default 5.0
         An episode of facing ends when ``|Θ(ball)|`` exceeds
         ``face_tolerance_deg + face_hysteresis_deg``; facing is rewarded once per episode.
+    facing_presses_per_phase : int, default 1
+        At most this many "faced" rewards per phase: a person rewards the robot for first
+        looking at the right ball, then for progress, not for every glance from the same
+        spot (with no limit, a robot turning in place collects a press per glance).
     progress_mm : float, default 150.0
         A "closer" reward is due when the distance being shaped has dropped by at least
         this much below its reference (see :class:`ShapingTeacher`).
@@ -347,6 +352,7 @@ class ShapingParams(ButtonParams):
 
     face_tolerance_deg: float = 15.0
     face_hysteresis_deg: float = 5.0
+    facing_presses_per_phase: int = 1
     progress_mm: float = 150.0
     reshape_after_drop: bool = False
 
@@ -440,13 +446,12 @@ class _Look:
 
     @classmethod
     def of(cls, snap: Snapshot, task: Task) -> _Look:
-        sep = separations(snap)[task.mov, task.wrt]
-        return cls(
-            held=snap.held,
-            d=np.concatenate(([0.0], distances(snap))),
-            theta=np.concatenate(([0.0], bearings(snap))),
-            error=float(abs(sep - task.distance_mm)),
-        )
+        b = snap.balls.shape[0]
+        d, theta = np.zeros(b + 1), np.zeros(b + 1)
+        d[1:] = distances(snap)
+        theta[1:] = bearings(snap)
+        sep = separation(snap, task.mov, task.wrt)
+        return cls(held=snap.held, d=d, theta=theta, error=abs(sep - task.distance_mm))
 
 
 # --------------------------------------------------------------------------------------
@@ -527,6 +532,7 @@ class _ButtonTeacher:
         # the current visit to the target (module docstring, "Target visits")
         self._visit = False
         self._visit_last_final: float | None = None
+        self._last_look: tuple[np.ndarray, np.ndarray, _Look] | None = None
 
     # -- public state ------------------------------------------------------------------
 
@@ -601,7 +607,14 @@ class _ButtonTeacher:
                       len(self._records))
             return False
 
-        look = _Look.of(snap, self._task)
+        # a simulator at rest hands over the same read-only arrays: nothing to look at again
+        last = self._last_look
+        if last is not None and last[0] is snap.robot and last[1] is snap.balls \
+                and last[2].held == snap.held and not snap.robot.flags.writeable:
+            look = last[2]
+        else:
+            look = _Look.of(snap, self._task)
+            self._last_look = (snap.robot, snap.balls, look)
         self._track_visit(look)
         self._track(t, look)
 
@@ -744,9 +757,9 @@ class ShapingTeacher(_ButtonTeacher):
       episode not yet rewarded (so a robot that starts out facing Mov gets one press).
     - *Closer*: the shaped quantity is ``D(Mov)`` when approaching and
       ``|dist(Mov, WRT) - distance_mm|`` otherwise. The reward is due when it is at least
-      ``progress_mm`` below its reference: its value at the last "closer" decision of this
-      phase or, before the first one, the largest value seen since the phase began (so a
-      robot that backs away and comes back is rewarded for coming back).
+      ``progress_mm`` below its reference: its value at the last reward decided in this
+      phase (of any reason) or, before the first one, the largest value seen since the
+      phase began (so a robot that backs away and comes back is rewarded for coming back).
     - *Captured Mov*: due from the step ``H`` becomes Mov until any reward is decided with
       Mov held.
     - *Going back*: every change of phase restarts the facing episode and the "closer"
@@ -783,6 +796,7 @@ class ShapingTeacher(_ButtonTeacher):
         self._phase: str | None = None
         self._facing = False
         self._facing_rewarded = False
+        self._facing_presses = 0
         self._ref = 0.0
         self._ref_from_press = False
         self._capture_due = False
@@ -812,6 +826,7 @@ class ShapingTeacher(_ButtonTeacher):
         if phase != self._phase:
             self._phase = phase
             self._facing = self._facing_rewarded = False
+            self._facing_presses = 0
             self._ref_from_press = False
             self._ref = -math.inf
             self._capture_due = phase == _CARRY
@@ -835,7 +850,9 @@ class ShapingTeacher(_ButtonTeacher):
         if phase == _APPROACH and self._rewarded_holding and not self._sp.reshape_after_drop:
             return None
         ball, value = self._shaped(look)
-        if self._facing and not self._facing_rewarded and abs(look.theta[ball]) < self._face_tol:
+        if (self._facing and not self._facing_rewarded
+                and self._facing_presses < self._sp.facing_presses_per_phase
+                and abs(look.theta[ball]) < self._face_tol):
             return FACED_MOV if phase == _APPROACH else FACED_WRT
         if value <= self._ref - self._sp.progress_mm:
             return CLOSER_TO_MOV if phase == _APPROACH else CLOSER_TO_TARGET
@@ -847,9 +864,11 @@ class ShapingTeacher(_ButtonTeacher):
             self._rewarded_holding = True
         if reason in (FACED_MOV, FACED_WRT):
             self._facing_rewarded = True
-        elif reason in (CLOSER_TO_MOV, CLOSER_TO_TARGET):
-            self._ref = self._shaped(look)[1]
-            self._ref_from_press = True
+            self._facing_presses += 1
+        # progress is measured from where the robot was at the last reward of this phase,
+        # whatever it was for: a person rewards getting closer than when last rewarded
+        self._ref = self._shaped(look)[1]
+        self._ref_from_press = True
 
 
 class NoisyTeacher(ShapingTeacher):

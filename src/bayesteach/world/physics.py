@@ -699,7 +699,7 @@ def observe(
     Snapshot
     """
     if rng is None:
-        return Snapshot(state.robot, state.balls, state.held)
+        return Snapshot.trusted(state.robot, state.balls, state.held)  # WorldState validated
     W, H = params.room_width, params.room_height
     sd = np.array([params.camera_noise_mm, params.camera_noise_mm, params.camera_noise_rad])
     robot = state.robot + rng.standard_normal(3) * sd
