@@ -1,0 +1,155 @@
+"""The teaching loop: action selection, a simulated session end to end, replay, store."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from bayesteach.cli import main
+from bayesteach.inference import CollapsedEngine
+from bayesteach.models import Woodward2009
+from bayesteach.models.woodward2009 import ATTENTION, DISTANCE, FINAL, Prediction, ramp
+from bayesteach.replay import infer_session
+from bayesteach.session import read_session
+from bayesteach.snapshot import Snapshot
+from bayesteach.store import Store
+from bayesteach.teaching import TEACHERS, StoreSink, Task, goals_for, simulate
+from bayesteach.world.controller import Approach, Face, Hold
+
+BALLS = [[700.0, 2000.0], [2300.0, 1000.0], [1550.0, 2550.0]]
+START = Snapshot([1300.0, 1400.0, 0.0], BALLS, 0)
+
+
+def _pred(type_, held, rel, d_rel=400.0, mov=1, wrt=2):
+    dist = np.full(4, 1000.0)
+    dist[0] = 0.0
+    dist[rel] = d_rel
+    return Prediction(mov=mov, wrt=wrt, type=type_, held=held, rel=rel, dist=dist,
+                      theta=np.zeros(4))
+
+
+def test_goals_follow_the_sampled_signal():
+    # not holding Mov = 1: attention faces Mov, distance approaches it
+    assert goals_for(_pred(ATTENTION, 0, 1), START) == (Face(1),)
+    assert goals_for(_pred(DISTANCE, 0, 1, 420.0), START) == (Approach(1, 420.0),)
+    # H_{i+1} = Mov: capture first, then act on WRT (rel = WRT)
+    assert goals_for(_pred(ATTENTION, 1, 2), START) == (Hold(1), Face(2))
+    # final: hold Mov at the sampled D(WRT) from WRT
+    assert goals_for(_pred(FINAL, 1, 2, 350.0), START) == (Hold(1), Approach(2, 350.0))
+    held = Snapshot([600.0, 2000.0, 0.0], [[698.5, 2000.0], BALLS[1], BALLS[2]], 1)
+    assert goals_for(_pred(FINAL, 1, 2, 350.0), held) == (Approach(2, 350.0),)
+
+
+def test_sample_next_follows_the_motion_and_measurement_models():
+    model = Woodward2009()
+    eng = CollapsedEngine(model, START)
+    rng = np.random.default_rng(0)
+    s = int(np.flatnonzero((model.static_values == [1, 2]).all(axis=1))[0])
+    preds = [model.sample_next(s, 0, eng.context, rng) for _ in range(4000)]
+    # p(T = final) = f(D(1) + dist(1, 2)) from the start state
+    d = math.dist(START.robot[:2], BALLS[0]) + math.dist(BALLS[0], BALLS[1])
+    p_final = float(ramp(d, 0.001, 0.6, 2000.0))
+    freq = np.mean([p.type == FINAL for p in preds])
+    assert freq == pytest.approx(p_final, abs=4 * math.sqrt(p_final / 4000) + 1e-3)
+    # H = Mov with probability f(D(Mov)) unless final; far from ball 1, almost never
+    non_final = [p for p in preds if p.type != FINAL]
+    assert np.mean([p.held == 1 for p in non_final]) < 0.01
+    # distance: D(rel) ~ N(max(D - 30, 0), 30) truncated at 0
+    dd = np.array([p.dist[1] for p in non_final if p.type == DISTANCE])
+    d1 = math.dist(START.robot[:2], BALLS[0])
+    assert dd.mean() == pytest.approx(d1 - 30.0, abs=3.0)
+    assert dd.std() == pytest.approx(30.0, rel=0.1)
+    # after a first final at signal 1 every next signal is final
+    eng.update(Snapshot([760.0, 2000.0, math.pi], [[661.5, 2000.0], BALLS[1], BALLS[2]], 1))
+    assert all(model.sample_next(s, 1, eng.context, rng).type == FINAL for _ in range(50))
+
+
+@pytest.fixture(scope="module")
+def shaped_run():
+    task = Task(1, 2, 305.0)
+    teacher = TEACHERS["shaping"](task, np.random.default_rng(5))
+    return task, simulate(task, teacher, seed=5)
+
+
+def test_simulated_session_is_a_valid_file_that_replays_exactly(shaped_run, tmp_path):
+    from bayesteach.session import write_session
+
+    _, result = shaped_run
+    path = tmp_path / "s.jsonl"
+    write_session(result.session, path)
+    again = infer_session(read_session(path))
+    assert len(again.signals) == result.n_signals >= 1
+    for a, b in zip(result.reports, again.signals, strict=True):
+        assert a.accepted == b.accepted and a.t == b.t
+        if a.accepted:
+            assert a.marginals == b.marginals and a.type == b.type  # bit for bit
+    assert again.learned == result.learned
+
+
+def test_session_records_trajectory_and_presses(shaped_run):
+    _, result = shaped_run
+    ses = result.session
+    assert ses.ended and ses.header.meta["teacher"] == "shaping"
+    assert len(ses.states) > result.teaching_time_s * 4  # 5 Hz trajectory
+    times = [e.t for e in ses.events]
+    assert times == sorted(times)
+    assert [e.t for e in ses.signals()] == [r.t for r in result.reports]
+
+
+def test_execution_reaches_the_learned_separation(shaped_run):
+    _, result = shaped_run
+    ex = result.execution
+    lt = result.learned
+    if lt.distance_mm is None:
+        assert ex.status == "not executable"
+        return
+    assert ex.status == "reached"
+    assert abs(ex.separation_mm - lt.distance_mm) < 25.0
+    assert ex.session.events[0].t == 0.0 and len(ex.session.states) > 2
+
+
+def test_store_sink_commits_every_event(tmp_path):
+    task = Task(2, 1, 500.0)
+    teacher = TEACHERS["final-only"](task, np.random.default_rng(1))
+    with Store(tmp_path / "db.sqlite") as store:
+        sink = StoreSink(store)
+        from bayesteach.teaching import LoopParams
+
+        result = simulate(task, teacher, seed=1, sink=sink,
+                          params=LoopParams(max_teaching_s=20.0))
+        stored = store.get(sink.session_id)
+        assert len(stored.events) == len(result.session.events)
+        assert stored.ended
+        (info,) = store.list()
+        assert info.meta["task"] == {"mov": 2, "wrt": 1, "distance_mm": 500.0}
+
+
+def test_simulate_cli_json_and_file(tmp_path, capsys):
+    out = tmp_path / "run.jsonl"
+    code = main(["simulate", "--mov", "1", "--wrt", "2", "--distance", "305", "--teacher",
+                 "shaping", "--seed", "3", "--out", str(out), "--json",
+                 "--db", str(tmp_path / "db.sqlite")])
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == {"truth", "learned", "signals", "teaching_time_s", "execution"}
+    assert doc["truth"] == {"mov": 1, "wrt": 2, "distance_mm": 305.0}
+    assert set(doc["learned"]) == {"mov", "wrt", "distance_mm", "probability"}
+    assert {"separation_mm", "error_mm"} <= set(doc["execution"])
+    # infer on the written file reproduces the in-loop posterior
+    code = main(["infer", str(out), "--json"])
+    inferred = json.loads(capsys.readouterr().out)
+    assert inferred["learned"]["mov"] == doc["learned"]["mov"]
+    assert inferred["learned"]["probability"] == doc["learned"]["probability"]
+    assert len(inferred["signals"]) == doc["signals"]
+    code = main(["sessions", "list", "--db", str(tmp_path / "db.sqlite")])
+    assert code == 0 and "shaping" in capsys.readouterr().out
+
+
+def test_simulate_cli_rejects_bad_task(tmp_path, capsys):
+    code = main(["simulate", "--mov", "5", "--wrt", "2", "--distance", "305", "--out",
+                 str(tmp_path / "x.jsonl"), "--no-store"])
+    assert code == 2
+    assert "--mov" in capsys.readouterr().err
