@@ -28,6 +28,11 @@ test: $(STAMP) $(CHROMIUM)
 	$(BIN)/ruff check src tests bench examples
 	$(BIN)/python -m pytest
 
+bench: $(STAMP)
+	mkdir -p out
+	$(BIN)/bayesteach bench --json out/bench.json --report BENCHMARKS.md
+	$(BIN)/python -m pytest bench --benchmark-enable --benchmark-json=out/bench-micro.json -q
+
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench examples
 

@@ -278,6 +278,15 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--quiet", action="store_true", help="no live progress display")
     demo.set_defaults(func=cmd_demo)
 
+    ben = sub.add_parser("bench", help="measure every engine side by side",
+                         description="Update latency and memory of every engine, particle "
+                                     "filter accuracy, simulator speed: one run, JSON rows.")
+    ben.add_argument("--quick", action="store_true", help="a small, fast version")
+    ben.add_argument("--json", dest="json_path", metavar="FILE", help="write the JSON rows")
+    ben.add_argument("--report", metavar="FILE", help="write a Markdown report (BENCHMARKS.md)")
+    ben.set_defaults(func=lambda a: __import__("bayesteach.benchmark", fromlist=["x"])
+                     .main_bench(a.quick, a.json_path, a.report))
+
     ses = sub.add_parser("sessions", help="list, show or export stored sessions")
     ses.add_argument("action", choices=["list", "show", "export"])
     ses.add_argument("id", nargs="?", type=int, help="session ID (show, export)")
