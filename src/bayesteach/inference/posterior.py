@@ -22,7 +22,7 @@ def entropy_bits(p: np.ndarray) -> float:
     """Shannon entropy in bits of a probability vector (Eq. 7 of the paper, log base 2)."""
     p = np.asarray(p, dtype=np.float64)
     nz = p[p > 0]
-    return max(float(-(nz * np.log2(nz)).sum()), 0.0)  # rounding can give -1e-16
+    return max(float(-(nz * np.log2(nz)).sum()), 0.0) + 0.0  # no -1e-16, no -0.0
 
 
 @dataclass(frozen=True)

@@ -34,18 +34,19 @@ class LiveProgress:
     def __exit__(self, *exc: Any) -> None:
         if self._live is not None:
             self._live.__exit__(*exc)
+            self.console.print()
 
     def update(self, loop: Any, report: Any) -> None:
         if report.accepted:
             mov, wrt = report.marginals["mov"], report.marginals["wrt"]
             best_m = max(mov, key=mov.get)
             best_w = max(wrt, key=wrt.get)
-            row = (str(report.signal), f"{report.t:7.1f}",
-                   " ".join(f"{p:4.2f}" for p in mov.values()),
-                   " ".join(f"{p:4.2f}" for p in wrt.values()),
+            row = (str(report.signal), f"{report.t:6.1f}",
+                   " ".join(f"{p:.2f}"[1:] if p < 1 else "1.0" for p in mov.values()),
+                   " ".join(f"{p:.2f}"[1:] if p < 1 else "1.0" for p in wrt.values()),
                    f"{report.entropy_bits['mov']:.2f}", f"{report.entropy_bits['wrt']:.2f}",
-                   max(report.type, key=report.type.get),
-                   f"{best_m} -> {best_w}")
+                   max(report.type, key=report.type.get)[:5],
+                   f"{best_m}->{best_w}")
         else:
             row = (str(report.signal), f"{report.t:7.1f}", "rejected", "", "", "", "", "")
         self._rows.append(row)
@@ -54,12 +55,13 @@ class LiveProgress:
 
     def _table(self) -> Table:
         b = self.n_balls
-        t = Table(title="teaching: the robot's belief after each reward", expand=False)
-        for col, just in (("signal", "right"), ("t (s)", "right"),
-                          (f"P(Mov = 0..{b})", "left"), (f"P(WRT = 1..{b})", "left"),
-                          ("H(Mov)", "right"), ("H(WRT)", "right"), ("likely type", "left"),
-                          ("best task", "left")):
-            t.add_column(col, justify=just)
+        t = Table(title="teaching: the robot's belief after each reward", expand=False,
+                  padding=(0, 1))
+        for col, just in (("#", "right"), ("t (s)", "right"),
+                          (f"P(Mov=0..{b})", "left"), (f"P(WRT=1..{b})", "left"),
+                          ("H(Mov)", "right"), ("H(WRT)", "right"), ("type", "left"),
+                          ("task", "left")):
+            t.add_column(col, justify=just, no_wrap=True)
         for r in self._rows:
             t.add_row(*r)
         return t
