@@ -298,6 +298,9 @@ def wrap_angle(angle):
     float or ndarray of float64
         Same shape, each value in (-pi, pi].
     """
+    if isinstance(angle, float | int):  # scalar fast path, same arithmetic
+        w = math.pi - (math.pi - angle) % _TWO_PI
+        return w + _TWO_PI if w <= -math.pi else w
     wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), _TWO_PI)
     # np.mod may round up to exactly 2 pi for inputs just below an odd multiple of pi
     wrapped = np.where(wrapped <= -np.pi, wrapped + _TWO_PI, wrapped)

@@ -1,0 +1,303 @@
+"""The robot's behaviours: every goal type is reached, within tolerance, in bounded time."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bayesteach.world.controller import (
+    DEFAULT_TUNING,
+    Approach,
+    Capture,
+    Carry,
+    Face,
+    GoalStatus,
+    Hold,
+    Release,
+    Tuning,
+    achievable,
+    control,
+    execute,
+    plan,
+    reached,
+    status,
+)
+from bayesteach.world.env import BallRoomEnv
+from bayesteach.world.physics import (
+    Action,
+    WorldParams,
+    bearings,
+    distances,
+    initial,
+    observe,
+    ring_point,
+    transition,
+)
+
+from .conftest import assert_valid
+
+P = WorldParams()
+TIMEOUT = 60.0  # simulated seconds allowed per goal
+SEEDS = range(8)
+TU = DEFAULT_TUNING
+
+
+def _separation(state, a, b) -> float:
+    return float(np.hypot(*(state.balls[a - 1] - state.balls[b - 1])))
+
+
+def _run(state, goal, params=P, **kw):
+    """Execute ``goal`` checking the physical invariants on every step."""
+    final, st = execute(state, goal, params, timeout=TIMEOUT,
+                        on_step=lambda s: assert_valid(s, params), **kw)  # fmt: skip
+    assert st is GoalStatus.REACHED, (goal, final)
+    assert final.t - state.t <= TIMEOUT
+    return final
+
+
+# ---------------------------------------------------------------- goals and errors
+
+
+@pytest.mark.parametrize(
+    ("make", "name"),
+    [
+        (lambda: Capture(0), "ball"),
+        (lambda: Face(1.5), "ball"),
+        (lambda: Hold(-1), "ball"),
+        (lambda: Approach(1, -5.0), "distance"),
+        (lambda: Carry(0, 100.0), "target_ball"),
+        (lambda: Carry(2, float("nan")), "separation"),
+        (lambda: Tuning(face_tolerance=0.0), "face_tolerance"),
+        (lambda: Tuning(backoff_speed=float("inf")), "backoff_speed"),
+    ],
+)
+def test_bad_goal_or_tuning_is_named(make, name):
+    with pytest.raises(ValueError, match=name):
+        make()
+
+
+def test_unknown_goal_and_ball_out_of_range():
+    s = initial(P, np.random.default_rng(0))
+    with pytest.raises(TypeError, match="valid goals: Capture, Release"):
+        control(s, "capture 1", P)
+    with pytest.raises(ValueError, match="ball 4 is not in 1..3"):
+        control(s, Face(4), P)
+
+
+# ---------------------------------------------------------------- each goal, random layouts
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_capture(seed):
+    rng = np.random.default_rng(seed)
+    s = initial(P, rng)
+    ball = int(rng.integers(1, 4))
+    final = _run(s, Capture(ball))
+    assert final.held == ball
+    np.testing.assert_allclose(final.balls[ball - 1], ring_point(final.robot, P))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_release_backs_off_and_does_not_recapture(seed):
+    rng = np.random.default_rng(seed)
+    s = initial(P, rng, held=int(rng.integers(1, 4)))
+    final = _run(s, Release())
+    assert final.held == 0
+    gaps = np.hypot(*(final.balls - ring_point(final.robot, P)).T)
+    assert gaps.min() > P.capture_radius + TU.sweep_margin + TU.contact_margin
+    # standing still afterwards, nothing is captured
+    later = transition(final, Action(), P)
+    assert later.held == 0
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_face(seed):
+    rng = np.random.default_rng(seed)
+    s = initial(P, rng)
+    ball = int(rng.integers(1, 4))
+    final = _run(s, Face(ball))
+    assert abs(bearings(final)[ball - 1]) < TU.face_tolerance
+    assert final.held == 0  # turning did not capture anything
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("held", [0, 1], ids=["empty-ring", "holding"])
+def test_approach(seed, held):
+    rng = np.random.default_rng(seed)
+    s = initial(P, rng, held=held)
+    ball = int(rng.integers(2, 4))
+    d = float(rng.uniform(250.0, 1500.0))
+    final = _run(s, Approach(ball, d))
+    assert achievable(final, Approach(ball, d), P) == pytest.approx(d)  # feasible as asked
+    assert abs(distances(final)[ball - 1] - d) < TU.distance_tolerance
+    assert abs(bearings(final)[ball - 1]) < TU.face_tolerance
+    assert final.held == held
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_carry(seed):
+    rng = np.random.default_rng(seed)
+    s = initial(P, rng, held=1)
+    target = int(rng.integers(2, 4))
+    sep = float(rng.uniform(100.0, 1200.0))
+    final = _run(s, Carry(target, sep))
+    assert final.held == 1
+    assert abs(_separation(final, 1, target) - sep) < 20.0  # the brief's bound
+    assert abs(_separation(final, 1, target) - sep) < TU.separation_tolerance  # ours
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_hold_swaps_the_ball(seed):
+    rng = np.random.default_rng(seed)
+    s = initial(P, rng, held=1)
+    final = _run(s, Hold(2))
+    assert final.held == 2
+    final = _run(final, Hold(0))
+    assert final.held == 0
+
+
+def test_capture_while_holding_another_releases_it_first():
+    s = initial(P, np.random.default_rng(4), held=3)
+    st, action = plan(s, Capture(1), P)
+    assert st is GoalStatus.RUNNING and action.release
+    final = _run(s, Capture(1))
+    assert final.held == 1
+
+
+def test_the_paper_task_end_to_end():
+    """VI.C: take ball 1 to one foot from ball 2 (and put it down there)."""
+    s = initial(P, np.random.default_rng(2009))
+    s = _run(s, Hold(1))
+    s = _run(s, Carry(2, 304.8))
+    assert abs(_separation(s, 1, 2) - 304.8) < TU.separation_tolerance
+    s = _run(s, Release())
+    assert s.held == 0 and abs(_separation(s, 1, 2) - 304.8) < TU.separation_tolerance + 1.0
+
+
+# ---------------------------------------------------------------- impossible goals terminate
+
+
+def test_approach_closer_than_possible_stops_at_the_closest_safe_distance():
+    s = initial(P, np.random.default_rng(5))
+    goal = Approach(2, 0.0)
+    best = achievable(s, goal, P)
+    assert best == pytest.approx(P.ring_distance + P.capture_radius + TU.sweep_margin
+                                 + TU.contact_margin)  # fmt: skip
+    final = _run(s, goal)
+    assert abs(distances(final)[1] - best) < TU.distance_tolerance and final.held == 0
+
+
+def test_approach_farther_than_the_room_stops_in_the_far_corner():
+    s = initial(P, np.random.default_rng(6))
+    goal = Approach(3, 1e6)
+    best = achievable(s, goal, P)
+    assert best < math.hypot(P.room_width, P.room_height)
+    final = _run(s, goal)
+    assert abs(distances(final)[2] - best) < TU.distance_tolerance
+
+
+def test_carry_to_overlap_stops_with_the_balls_apart():
+    s = initial(P, np.random.default_rng(7), held=1)
+    goal = Carry(2, 0.0)
+    assert achievable(s, goal, P) == pytest.approx(2 * P.ball_radius + TU.contact_margin)
+    final = _run(s, goal)
+    assert abs(_separation(final, 1, 2) - achievable(s, goal, P)) < TU.separation_tolerance
+
+
+def test_carry_beyond_the_room_stops_at_the_best_separation():
+    s = initial(P, np.random.default_rng(8), held=1)
+    goal = Carry(3, 1e6)
+    final = _run(s, goal)
+    assert abs(_separation(final, 1, 3) - achievable(final, goal, P)) < TU.separation_tolerance
+
+
+@pytest.mark.parametrize("held", [0, 2], ids=["nothing-held", "target-held"])
+def test_carry_without_a_ball_to_carry_fails_at_once(held):
+    s = initial(P, np.random.default_rng(9), held=held)
+    assert status(s, Carry(2, 300.0), P) is GoalStatus.FAILED
+    assert control(s, Carry(2, 300.0), P) == Action()
+    final, st = execute(s, Carry(2, 300.0), P)
+    assert st is GoalStatus.FAILED and final is s
+
+
+def test_goals_on_the_held_ball_are_reached_at_once():
+    s = initial(P, np.random.default_rng(10), held=2)
+    for goal in (Capture(2), Hold(2), Face(2), Approach(2, 500.0)):
+        assert reached(s, goal, P), goal
+
+
+# ---------------------------------------------------------------- obstacles, walls, noise
+
+
+def test_a_ball_in_the_way_is_driven_round():
+    balls = [[2000.0, 1000.0], [1500.0, 1000.0], [500.0, 2500.0]]  # ball 2 on the line
+    s = initial(P, None, robot=[1000.0, 1000.0, 0.0], balls=balls)
+    final = _run(s, Capture(1))
+    assert final.held == 1
+    np.testing.assert_allclose(final.balls[1], balls[1])  # untouched
+
+
+@pytest.mark.parametrize(
+    "spot", [[35.0, 1500.0], [35.0, 35.0], [2965.0, 2965.0], [1500.0, 2965.0]],
+    ids=["wall", "corner", "far-corner", "top-wall"],
+)  # fmt: skip
+def test_capture_a_ball_against_a_wall(spot):
+    s = initial(P, None, robot=[1500.0, 1200.0, 0.0], balls=[spot, [2200, 700], [900, 2100]])
+    final = _run(s, Capture(1))
+    assert final.held == 1
+
+
+def test_snapshot_and_state_give_the_same_action():
+    s = initial(P, np.random.default_rng(11))
+    s = transition(s, Action(200.0, 0.5), P)
+    snap = observe(s, P)
+    for goal in (Capture(1), Face(2), Approach(3, 700.0), Release()):
+        assert control(snap, goal, P) == control(s, goal, P)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_goals_with_a_noisy_camera(seed):
+    p = WorldParams(camera_noise_mm=3.0, camera_noise_rad=0.01)
+    rng = np.random.default_rng(seed)
+    s = initial(p, rng)
+    s = _run(s, Hold(1), params=p, rng=rng)
+    s = _run(s, Carry(2, 500.0), params=p, rng=rng)
+    # the camera is off by a few mm per coordinate: allow 4 sigma of the distance noise
+    assert abs(_separation(s, 1, 2) - 500.0) < TU.separation_tolerance + 4 * 2 * 3.0
+    s = _run(s, Approach(3, 400.0), params=p, rng=rng)
+    assert abs(distances(s)[2] - 400.0) < TU.distance_tolerance + 4 * 2 * 3.0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_chain_of_random_goals(seed):
+    """Goals one after another from wherever the last left the world (as in teaching)."""
+    rng = np.random.default_rng(seed)
+    s = initial(P, rng)
+    for _ in range(10):
+        ball = int(rng.integers(1, 4))
+        kind = int(rng.integers(0, 5))
+        if kind == 0:
+            goal = Hold(int(rng.integers(0, 4)))
+        elif kind == 1:
+            goal = Face(ball)
+        elif kind == 2:
+            goal = Approach(ball, float(rng.uniform(0.0, 2000.0)))
+        elif kind == 3 and s.held:
+            goal = Carry(1 + s.held % 3, float(rng.uniform(0.0, 1200.0)))
+        else:
+            goal = Capture(ball)
+        s = _run(s, goal)
+        assert reached(s, goal, P)
+
+
+def test_driving_the_gymnasium_env():
+    env = BallRoomEnv()
+    obs, info = env.reset(seed=3)
+    goal = Hold(2)
+    for _ in range(int(TIMEOUT / env.params.dt)):
+        if reached(info["snapshot"], goal, env.params):
+            break
+        obs, _, _, _, info = env.step(control(info["snapshot"], goal, env.params))
+    assert obs["held"] == 2
