@@ -41,9 +41,12 @@ balls lying across a straight path are passed by a waypoint beside them. With an
 ring every action goes through a *shield*: if the ring would be swung or driven onto a
 ball that is not being captured, the robot first moves away from that ball (this is also
 how it backs off after a release). There is no path planner: a ball can still be nudged,
-and in a cramped corner the robot can stall, so :func:`execute` has a timeout (in
-simulated sweeps over random layouts of the 3 m room, 2,250 chained goals all reached, in
-at most 18 s each; in a 1.5 m room 4 of 600 timed out).
+and in a cramped corner the robot can stall, so :func:`execute` has a timeout. Measured
+on 150 random layouts x 15 chained random goals (2,250 goals, 60 s timeout each): all
+reached in the 3 m room (the slowest in 17.4 s); 3 timeouts with camera noise (3 mm,
+0.01 rad), 2 with five balls, 8 in a 1.5 m room. A decision (:func:`plan`) takes about
+60 us, so controller and physics together simulate about 12,000 steps (10 minutes of
+robot time) per second on one core.
 """
 
 from __future__ import annotations
@@ -289,11 +292,8 @@ def achievable(world, goal: Goal, params: WorldParams, tuning: Tuning = DEFAULT_
     Returns None for goals without a distance (and for a Carry that has failed).
     """
     v = _View(world, params)
-    if isinstance(goal, Approach):
-        return _approach_target(v, goal.ball, goal.distance, params, tuning)
-    if isinstance(goal, Carry) and v.held not in (0, goal.target_ball):
-        return _carry_target(v, goal.target_ball, goal.separation, params, tuning)
-    return None
+    target = _TARGETS.get(type(goal))
+    return None if target is None else target(v, goal, params, tuning)
 
 
 def execute(
@@ -552,48 +552,36 @@ _ESCAPE_TURNS = np.deg2rad(np.ravel([[a, -a] for a in range(15, 181, 15)]))
 def _escape(v: _View, k: int, avoid: np.ndarray, params, tuning) -> Action:
     """A safe way to get the robot away from ball index ``k`` (Action() if there is none).
 
-    Candidates, in order: a straight move (forwards or in reverse) at the current heading,
-    then turning in place towards the nearest heading (15-degree steps) from which such a
-    straight move will do. Tried under three rules in turn, the first that admits one wins:
-
-    1. the move takes the robot away from every ball within sweep reach (so it does not
-       escape one ball into another) and touches none;
-    2. it takes the robot away from ``k`` and touches no ball;
-    3. it has room, may push other balls, but does not drive the ring into ``k``.
-
-    "Room" is at least 10 of 20 mm of travel (walls let the robot slide along them). Every
-    candidate must pass :func:`_hazard`.
+    Straight away from it (reverse if it is ahead, forwards if it is beside or behind),
+    else turn in place towards the nearest heading (15-degree steps) from which that
+    straight move has room. "Room" is at least 10 of 20 mm of travel (walls let the robot
+    slide along them) without touching another ball; failing both, touching (pushing)
+    other balls is allowed. Every candidate must pass :func:`_hazard`.
     """
+    busy = v.others(k + 1)
     step = 20.0
     lo = params.robot_radius
     hi = (params.room_width - lo, params.room_height - lo)
-    busy = v.others(k + 1)
-    near = v.others() & (v.dist < _sweep_reach(params, tuning) + step)
-    near[k] = True
-    rel_near = v.balls[near] - v.pos
-    rel_k = v.balls[k] - v.pos
 
-    def admissible(heading: float, sign: float, rule: int) -> bool:
-        e = sign * np.array([math.cos(heading), math.sin(heading)])
-        spot = np.clip(v.pos + step * e, lo, hi)
+    def room(heading: float, sign: float, push: bool) -> bool:
+        spot = v.pos + sign * step * np.array([math.cos(heading), math.sin(heading)])
+        spot = np.clip(spot, lo, hi)
         if math.hypot(*(spot - v.pos)) < 0.5 * step:
             return False
-        touch = (busy & (np.hypot(*(v.balls - spot).T) < params.ring_distance + 2.0)).any()
-        if rule == 1:
-            return not touch and bool((rel_near @ e <= 1e-6).all())
-        if rule == 2:
-            return not touch and float(rel_k @ e) <= 1e-6
-        return not (sign > 0 and math.cos(wrap_angle(math.atan2(*rel_k[::-1]) - heading)) > 0.5)
+        return push or not (
+            busy & (np.hypot(*(v.balls - spot).T) < params.ring_distance + 2.0)
+        ).any()
 
-    ahead = math.cos(v.bear[k]) > 0
-    signs = (-1.0, 1.0) if ahead else (1.0, -1.0)
-    for rule in (1, 2, 3):
-        for sign in signs:
-            move = _Move(Action(sign * tuning.backoff_speed, 0.0), 0.0)
-            if admissible(v.h, sign, rule) and _hazard(v, move, avoid, params, tuning) < 0:
-                return move.action
+    def away(bearing: float) -> float:  # -1: reverse, +1: forwards
+        return -1.0 if math.cos(bearing) > 0.5 else 1.0
+
+    for push in (False, True):
+        sign = away(v.bear[k])
+        move = _Move(Action(sign * tuning.backoff_speed, 0.0), 0.0)
+        if room(v.h, sign, push) and _hazard(v, move, avoid, params, tuning) < 0:
+            return move.action
         for delta in _ESCAPE_TURNS:
-            if any(admissible(v.h + delta, sign, rule) for sign in signs):
+            if room(v.h + delta, away(v.bear[k] - delta), push):
                 move = _turn_by(float(delta), params, tuning)
                 if _hazard(v, move, avoid, params, tuning) < 0:
                     return move.action
@@ -809,6 +797,14 @@ def _stand_off(v: _View, j: int, d: float, err: float, params, tuning) -> _Move:
     point = _detour(v, points[k], v.others(), params, tuning)
     return _drive_to(v, point, params, tuning)
 
+
+_TARGETS = {
+    Approach: lambda v, g, p, t: _approach_target(v, g.ball, g.distance, p, t),
+    Carry: lambda v, g, p, t: (
+        None if v.held in (0, g.target_ball)
+        else _carry_target(v, g.target_ball, g.separation, p, t)
+    ),
+}  # fmt: skip
 
 _BEHAVIOURS = {
     Capture: _capture,

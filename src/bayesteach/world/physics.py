@@ -60,6 +60,7 @@ import numpy as np
 from bayesteach.snapshot import Snapshot
 
 __all__ = [
+    "STOP",
     "Action",
     "WorldParams",
     "WorldState",
@@ -199,7 +200,7 @@ class Action:
             raise ValueError(f"speed and turn must be finite, got {self.speed!r}, {self.turn!r}")
 
 
-STOP = Action()
+STOP = Action()  #: stand still, release nothing
 
 
 @dataclass(frozen=True, eq=False)
