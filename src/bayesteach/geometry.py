@@ -14,14 +14,35 @@ from .snapshot import Snapshot
 
 __all__ = ["wrap_angle", "distances", "bearings", "separations", "separation"]
 
+_TWO_PI = 2.0 * math.pi
 
-def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    """Wrap angles into (-pi, pi] (``pi`` stays ``pi``, ``-pi`` becomes ``pi``)."""
-    return np.pi - np.mod(np.pi - a, 2 * np.pi)
+
+def wrap_angle(angle):
+    """Wrap angles into (-pi, pi] (``pi`` stays ``pi``, ``-pi`` becomes ``pi``).
+
+    Parameters
+    ----------
+    angle : float or ndarray of float64
+
+    Returns
+    -------
+    float or ndarray of float64
+        Same shape, each value in (-pi, pi].
+    """
+    if isinstance(angle, float | int):  # scalar fast path, same arithmetic
+        w = math.pi - (math.pi - angle) % _TWO_PI
+        return w + _TWO_PI if w <= -math.pi else w
+    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), _TWO_PI)
+    # np.mod may round up to exactly 2 pi for inputs just below an odd multiple of pi
+    wrapped = np.where(wrapped <= -np.pi, wrapped + _TWO_PI, wrapped)
+    return float(wrapped) if wrapped.ndim == 0 else wrapped
 
 
 def distances(snap: Snapshot) -> np.ndarray:
-    """``(B,)`` distance from the robot's centre to each ball's centre, ``D(j)``."""
+    """``(B,)`` distance from the robot's centre to each ball's centre, ``D(j)``.
+
+    Works on anything with ``robot`` (3,) and ``balls`` (B, 2): a Snapshot or a WorldState.
+    """
     return np.hypot(snap.balls[:, 0] - snap.robot[0], snap.balls[:, 1] - snap.robot[1])
 
 

@@ -57,6 +57,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from bayesteach.geometry import bearings, distances, wrap_angle
 from bayesteach.snapshot import Snapshot
 
 __all__ = [
@@ -284,64 +285,6 @@ def _state(robot, balls, held, released, speed, turn_rate, t) -> WorldState:
 # --------------------------------------------------------------------------------------
 # Geometry helpers (work on a Snapshot or a WorldState)
 # --------------------------------------------------------------------------------------
-
-
-def wrap_angle(angle):
-    """Wrap angles into (-pi, pi].
-
-    Parameters
-    ----------
-    angle : float or ndarray of float64
-        Angles in radians.
-
-    Returns
-    -------
-    float or ndarray of float64
-        Same shape, each value in (-pi, pi].
-    """
-    if isinstance(angle, float | int):  # scalar fast path, same arithmetic
-        w = math.pi - (math.pi - angle) % _TWO_PI
-        return w + _TWO_PI if w <= -math.pi else w
-    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), _TWO_PI)
-    # np.mod may round up to exactly 2 pi for inputs just below an odd multiple of pi
-    wrapped = np.where(wrapped <= -np.pi, wrapped + _TWO_PI, wrapped)
-    return float(wrapped) if wrapped.ndim == 0 else wrapped
-
-
-def distances(world) -> np.ndarray:
-    """Robot-centre to ball-centre distances, the paper's ``D(j)`` (VI.D; model.md).
-
-    Parameters
-    ----------
-    world : Snapshot or WorldState
-        Anything with ``robot`` (3,) and ``balls`` (B, 2).
-
-    Returns
-    -------
-    (B,) ndarray of float64
-        Entry ``j - 1`` is the distance to ball ``j`` in mm.
-    """
-    d = world.balls - world.robot[:2]
-    return np.hypot(d[:, 0], d[:, 1])
-
-
-def bearings(world) -> np.ndarray:
-    """Angle the robot must rotate to face each ball, the paper's ``Theta(j)`` (VI.D).
-
-    ``Theta(j) = wrap(atan2(by - ry, bx - rx) - heading)`` into (-pi, pi] (model.md).
-
-    Parameters
-    ----------
-    world : Snapshot or WorldState
-        Anything with ``robot`` (3,) and ``balls`` (B, 2).
-
-    Returns
-    -------
-    (B,) ndarray of float64
-        Entry ``j - 1`` is the signed rotation (counter-clockwise positive) to face ball j.
-    """
-    d = world.balls - world.robot[:2]
-    return wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - world.robot[2])
 
 
 def ring_point(robot, params: WorldParams) -> np.ndarray:
