@@ -10,7 +10,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Snapshot"]
+__all__ = ["Snapshot", "pose_and_balls"]
+
+
+def pose_and_balls(robot: object, balls: object) -> tuple[np.ndarray, np.ndarray]:
+    """Validated float64 copies of a robot pose ``[x, y, heading]`` and ``(B, 2)`` balls."""
+    robot = np.array(robot, dtype=np.float64)
+    balls = np.array(balls, dtype=np.float64)
+    if robot.shape != (3,):
+        raise ValueError(f"robot must be [x, y, heading], got shape {robot.shape}")
+    if balls.ndim != 2 or balls.shape[1] != 2 or balls.shape[0] < 1:
+        raise ValueError(f"balls must have shape (B, 2), got {balls.shape}")
+    if not (np.isfinite(robot).all() and np.isfinite(balls).all()):
+        raise ValueError("robot and ball coordinates must be finite")
+    return robot, balls
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,14 +45,7 @@ class Snapshot:
     held: int
 
     def __post_init__(self) -> None:
-        robot = np.array(self.robot, dtype=np.float64)
-        balls = np.array(self.balls, dtype=np.float64)
-        if robot.shape != (3,):
-            raise ValueError(f"robot must be [x, y, heading], got shape {robot.shape}")
-        if balls.ndim != 2 or balls.shape[1] != 2 or balls.shape[0] < 1:
-            raise ValueError(f"balls must have shape (B, 2), got {balls.shape}")
-        if not (np.isfinite(robot).all() and np.isfinite(balls).all()):
-            raise ValueError("robot and ball coordinates must be finite")
+        robot, balls = pose_and_balls(self.robot, self.balls)
         held = int(self.held)
         if held != self.held or not 0 <= held <= balls.shape[0]:
             raise ValueError(f"held must be 0..{balls.shape[0]}, got {self.held!r}")

@@ -58,7 +58,7 @@ from functools import lru_cache
 import numpy as np
 
 from bayesteach.geometry import bearings, distances, wrap_angle
-from bayesteach.snapshot import Snapshot
+from bayesteach.snapshot import Snapshot, pose_and_balls
 
 __all__ = [
     "STOP",
@@ -236,14 +236,7 @@ class WorldState:
     t: float = 0.0
 
     def __post_init__(self) -> None:
-        robot = np.array(self.robot, dtype=np.float64)
-        balls = np.array(self.balls, dtype=np.float64)
-        if robot.shape != (3,):
-            raise ValueError(f"robot must be [x, y, heading], got shape {robot.shape}")
-        if balls.ndim != 2 or balls.shape[1] != 2 or balls.shape[0] < 1:
-            raise ValueError(f"balls must have shape (B, 2), got {balls.shape}")
-        if not (np.isfinite(robot).all() and np.isfinite(balls).all()):
-            raise ValueError("robot and ball coordinates must be finite")
+        robot, balls = pose_and_balls(self.robot, self.balls)
         n = balls.shape[0]
         for name in ("held", "released"):
             value = getattr(self, name)
