@@ -256,6 +256,47 @@ def test_idle_robot_gets_nothing_and_gives_up():
     assert teacher.finished_at == pytest.approx(60.0)
 
 
+def test_backing_up_to_mov_is_not_rewarded_as_closer():
+    # closer_heading_deg: a person rewards the robot going *to* the ball, front first
+    away = wrap_angle(heading_to(BALLS[0]) + math.pi)
+    back = Script((*START, away)).wait(1).drive_to(BALLS[0], 8, stop_short=400,
+                                                   backwards=True).wait(2)
+    fwd = Script((*START, away)).wait(1).drive_to(BALLS[0], 8, stop_short=400).wait(2)
+    rewarded = {}
+    for name, script in (("back", back), ("fwd", fwd)):
+        for deg in (45.0, 180.0):
+            teacher = ShapingTeacher(TASK, np.random.default_rng(6),
+                                     ShapingParams(closer_heading_deg=deg))
+            run(teacher, script.frames)
+            rewarded[name, deg] = [r for _, r in teacher.log].count(CLOSER_TO_MOV)
+    assert rewarded["back", 45.0] == 0
+    assert rewarded["back", 180.0] >= 1
+    assert rewarded["fwd", 45.0] >= 1 and rewarded["fwd", 180.0] == rewarded["fwd", 45.0]
+
+
+def test_criterion_is_lowered_while_the_robot_stalls():
+    # relax_after_s: the needed progress halves per relax_after_s without a reward
+    params = ShapingParams(progress_mm=160.0, relax_after_s=10.0, progress_min_mm=30.0)
+    teacher = ShapingTeacher(TASK, np.random.default_rng(7), params)
+    teacher.observe(0.0, DEMO.frames[0])
+    assert teacher.criterion_mm(0.0) == 160.0
+    assert teacher.criterion_mm(10.0) == 80.0
+    assert teacher.criterion_mm(25.0) == 40.0
+    assert teacher.criterion_mm(100.0) == 30.0
+    assert ShapingTeacher(TASK, np.random.default_rng(7)).criterion_mm(1e6) == 150.0
+    # a creeping robot (3.5 mm/s toward Mov, facing it) gets a "closer" press once the
+    # criterion has come down, with the default fixed one it gets none in 40 s
+    u = (BALLS[0] - np.array(START)) / np.linalg.norm(BALLS[0] - np.array(START))
+    creep = Script((*START, wrap_angle(heading_to(BALLS[0]) + math.pi)))
+    creep.drive_to(np.array(START) + 140 * u, 40)
+    counts = []
+    for p in (params, ShapingParams()):
+        t = ShapingTeacher(TASK, np.random.default_rng(7), p)
+        run(t, creep.frames)
+        counts.append([r for _, r in t.log].count(CLOSER_TO_MOV))
+    assert counts[0] >= 1 and counts[1] == 0
+
+
 def test_idle_robot_facing_mov_gets_one_facing_press():
     frames = Script((*START, heading_to(BALLS[0]))).wait(60).frames
     teacher = ShapingTeacher(TASK, np.random.default_rng(5))
@@ -486,6 +527,10 @@ def test_unknown_teacher_lists_valid_names():
     (ShapingParams, {"delay_sigma": float("nan")}, "delay_sigma"),
     (ShapingParams, {"tolerance_mm": -5.0}, "tolerance_mm"),
     (ShapingParams, {"reshape_after_drop": "yes"}, "reshape_after_drop"),
+    (ShapingParams, {"closer_heading_deg": 0.0}, "closer_heading_deg"),
+    (ShapingParams, {"closer_heading_deg": 190.0}, "closer_heading_deg"),
+    (ShapingParams, {"relax_after_s": 0.0}, "relax_after_s"),
+    (ShapingParams, {"progress_min_mm": 0.0}, "progress_min_mm"),
     (FinalOnlyParams, {"patience_s": 0.0}, "patience_s"),
     (FinalOnlyParams, {"final_refractory_s": -1.0}, "final_refractory_s"),
     (FinalOnlyParams, {"target_hysteresis_mm": float("inf")}, "target_hysteresis_mm"),

@@ -205,6 +205,9 @@ _RULES = {
     "face_hysteresis_deg": (_finite(0.0, True, 180.0, False), "a number in [0, 180)"),
     "facing_presses_per_phase": (lambda v: _is_int(v) and v >= 0, "an int >= 0"),
     "progress_mm": (_finite(0.0, False), "a finite number > 0"),
+    "progress_min_mm": (_finite(0.0, False), "a finite number > 0"),
+    "closer_heading_deg": (_finite(0.0, False, 180.0, True), "a number in (0, 180]"),
+    "relax_after_s": (lambda v: _is_real(v) and v > 0, "a number > 0 (inf: never relax)"),
     "reshape_after_drop": (lambda v: isinstance(v, bool), "a bool"),
     "shaping": (lambda v: isinstance(v, ShapingParams), "a ShapingParams"),
     "epsilon": (_finite(0.0, True, 1.0, True), "a probability in [0, 1]"),
@@ -342,6 +345,20 @@ class ShapingParams(ButtonParams):
     progress_mm : float, default 150.0
         A "closer" reward is due when the distance being shaped has dropped by at least
         this much below its reference (see :class:`ShapingTeacher`).
+    relax_after_s : float, default inf
+        *Lowering the criterion* (standard shaping practice: when the learner stalls, ask
+        for less). Every ``relax_after_s`` seconds without a reward decided in the current
+        phase, the progress a "closer" reward needs is halved, from ``progress_mm`` down
+        to ``progress_min_mm``; any reward restores ``progress_mm``. ``inf``: never (the
+        fixed criterion ``progress_mm``).
+    closer_heading_deg : float, default 45.0
+        A "closer" reward also needs ``|Θ(ball)| < closer_heading_deg`` for the phase's
+        ball: with e.g. 45 the teacher rewards the robot *going to* the ball (front
+        towards it), not passing it or backing up to it. 180: no condition.
+    progress_min_mm : float, default 30.0
+        The smallest criterion the teacher lowers to: about the smallest approach a person
+        watching from beside the arena can see (an inch), and the step the model's
+        "distance" signal expects (model.md: mean ``D_{i-1} - 30`` mm).
     reshape_after_drop : bool, default False
         After a press was given while Mov was held, if the robot lets go of Mov, whether the
         teacher shapes the approach again (facing / closer presses with Mov not held). The
@@ -355,6 +372,9 @@ class ShapingParams(ButtonParams):
     facing_presses_per_phase: int = 1
     progress_mm: float = 150.0
     reshape_after_drop: bool = False
+    relax_after_s: float = math.inf
+    progress_min_mm: float = 30.0
+    closer_heading_deg: float = 45.0
 
 
 @dataclass(frozen=True)
@@ -760,6 +780,8 @@ class ShapingTeacher(_ButtonTeacher):
       ``progress_mm`` below its reference: its value at the last reward decided in this
       phase (of any reason) or, before the first one, the largest value seen since the
       phase began (so a robot that backs away and comes back is rewarded for coming back).
+      The needed progress (:meth:`criterion_mm`) is ``progress_mm`` halved for every
+      ``relax_after_s`` without a reward in this phase, down to ``progress_min_mm``.
     - *Captured Mov*: due from the step ``H`` becomes Mov until any reward is decided with
       Mov held.
     - *Going back*: every change of phase restarts the facing episode and the "closer"
@@ -801,6 +823,7 @@ class ShapingTeacher(_ButtonTeacher):
         self._ref_from_press = False
         self._capture_due = False
         self._rewarded_holding = False
+        self._since = 0.0            # phase start or last reward decided in it (criterion)
 
     @property
     def phase(self) -> str | None:
@@ -830,6 +853,7 @@ class ShapingTeacher(_ButtonTeacher):
             self._ref_from_press = False
             self._ref = -math.inf
             self._capture_due = phase == _CARRY
+            self._since = t
         if phase == _WRONG:
             return
         ball, value = self._shaped(look)
@@ -854,11 +878,22 @@ class ShapingTeacher(_ButtonTeacher):
                 and self._facing_presses < self._sp.facing_presses_per_phase
                 and abs(look.theta[ball]) < self._face_tol):
             return FACED_MOV if phase == _APPROACH else FACED_WRT
-        if value <= self._ref - self._sp.progress_mm:
+        if value <= self._ref - self.criterion_mm(t) and (
+                self._sp.closer_heading_deg >= 180.0
+                or abs(look.theta[ball]) < math.radians(self._sp.closer_heading_deg)):
             return CLOSER_TO_MOV if phase == _APPROACH else CLOSER_TO_TARGET
         return None
 
+    def criterion_mm(self, t: float) -> float:
+        """The progress a "closer" reward needs at ``t`` (``relax_after_s``)."""
+        sp = self._sp
+        if not math.isfinite(sp.relax_after_s):
+            return sp.progress_mm
+        halvings = math.floor((t - self._since) / sp.relax_after_s + _T_EPS)
+        return min(sp.progress_mm, max(sp.progress_min_mm, sp.progress_mm * 0.5**halvings))
+
     def _consume(self, t: float, reason: str, look: _Look) -> None:
+        self._since = t
         if self._phase == _CARRY:
             self._capture_due = False
             self._rewarded_holding = True
