@@ -1,0 +1,167 @@
+"""REST endpoints: the stored sessions, their replays and their session files.
+
+``GET /api/sessions``
+    Every stored session, newest first (:class:`SessionSummary`).
+``GET /api/sessions/{id}/replay``
+    The trajectory, the signals and the posterior after each of them
+    (:func:`bayesteach.replay.infer_session`), for the page to replay (:class:`Replay`).
+``GET /api/sessions/{id}/file``
+    The session file (JSON Lines, session-format.md) as an attachment
+    ``bayesteach-session-{id}.jsonl``.
+``GET /api/status``
+    How many tabs are teaching now (:class:`Status`).
+
+Session ids are integers; nothing here takes a path or touches a file other than the store.
+Handlers are plain functions, so FastAPI runs them in its thread pool, away from the event
+loop that streams frames.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Path, Request
+from fastapi.responses import Response
+from pydantic import BaseModel
+
+from ..replay import infer_session
+from ..session import SessionFormatError, session_lines
+from ..store import Store, StoreError, UnknownSessionError
+from .live import learned_json, state_json
+
+__all__ = ["router", "SessionSummary", "Replay", "Status"]
+
+log = logging.getLogger(__name__)
+
+router = APIRouter(prefix="/api", tags=["sessions"])
+
+SessionId = Path(ge=1, le=2**63 - 1, description="a session's id in the store")
+
+
+class TaskModel(BaseModel):
+    mov: int
+    wrt: int
+    distance_mm: float
+
+
+class SessionSummary(BaseModel):
+    """One stored session (:class:`bayesteach.store.SessionInfo` plus header fields)."""
+
+    id: int
+    created: str
+    source: str
+    n_signals: int
+    duration_s: float
+    ended: bool
+    teacher: str | None = None
+    task: TaskModel | None = None
+    meta: dict[str, Any]
+
+
+class StateModel(BaseModel):
+    t: float
+    robot: list[float]
+    balls: list[list[float]]
+    held: int
+
+
+class SignalModel(StateModel):
+    kind: str
+
+
+class LearnedModel(BaseModel):
+    mov: int
+    wrt: int
+    distance_mm: float | None
+    probability: float
+    text: str
+
+
+class Replay(BaseModel):
+    """What the page needs to replay a stored session."""
+
+    id: int
+    room: list[float]
+    n_balls: int
+    meta: dict[str, Any]
+    states: list[StateModel]
+    signals: list[SignalModel]
+    reports: list[dict[str, Any]]
+    learned: LearnedModel
+    ended: bool
+
+
+class Status(BaseModel):
+    live_sessions: int
+    max_sessions: int
+
+
+def _store(request: Request) -> Store:
+    return request.app.state.store
+
+
+def _get(request: Request, session_id: int) -> Any:
+    try:
+        return _store(request).get(session_id)
+    except UnknownSessionError:
+        raise HTTPException(status_code=404, detail=f"no session {session_id}") from None
+    except StoreError as exc:
+        log.error("reading session %d: %s", session_id, exc)
+        raise HTTPException(status_code=500, detail=f"session {session_id} cannot be read") \
+            from None
+
+
+@router.get("/sessions", response_model=list[SessionSummary])
+def list_sessions(request: Request) -> list[SessionSummary]:
+    """Every stored session, newest first."""
+    out = []
+    for info in reversed(_store(request).list()):
+        task = info.meta.get("task")
+        out.append(SessionSummary(
+            id=info.id, created=info.created, source=info.source, n_signals=info.n_signals,
+            duration_s=info.duration_s, ended=info.ended, teacher=info.meta.get("teacher"),
+            task=TaskModel(**task) if isinstance(task, dict) and set(task) == {
+                "mov", "wrt", "distance_mm"} else None,
+            meta=info.meta))
+    return out
+
+
+@router.get("/sessions/{session_id}/replay", response_model=Replay)
+def replay(request: Request, session_id: int = SessionId) -> Replay:
+    """The session's trajectory, signals and the posterior after each signal."""
+    session = _get(request, session_id)
+    if not session.events:
+        raise HTTPException(status_code=409, detail=f"session {session_id} has no events yet")
+    report = infer_session(session)
+    header = session.header
+    return Replay(
+        id=session_id, room=list(header.room), n_balls=header.n_balls, meta=header.meta,
+        states=[StateModel(t=ev.t, **state_json(ev.snapshot)) for ev in session.states],
+        signals=[SignalModel(t=ev.t, kind=ev.kind, **state_json(ev.snapshot))
+                 for ev in session.signals(kind=None)],
+        reports=[rep.to_json() for rep in report.signals],
+        learned=LearnedModel(**learned_json(report.learned)), ended=session.ended)
+
+
+@router.get("/sessions/{session_id}/file", response_class=Response,
+            responses={200: {"content": {"application/x-ndjson": {}}}})
+def session_file(request: Request, session_id: int = SessionId) -> Response:
+    """The session file (JSON Lines), as a download."""
+    session = _get(request, session_id)
+    try:
+        text = "\n".join(session_lines(session)) + "\n"
+    except SessionFormatError as exc:
+        raise HTTPException(status_code=409,
+                            detail=f"session {session_id} is not a complete file yet: {exc}") \
+            from None
+    name = f"bayesteach-session-{session_id}.jsonl"
+    return Response(content=text, media_type="application/x-ndjson",
+                    headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
+@router.get("/status", response_model=Status)
+def status(request: Request) -> Status:
+    """How many tabs are teaching now."""
+    registry = request.app.state.registry
+    return Status(live_sessions=len(registry), max_sessions=registry.max_sessions)

@@ -1,0 +1,288 @@
+"""The FastAPI application: the page, the REST API and one WebSocket per teaching tab.
+
+Routes
+------
+``GET /``
+    The teaching page (``static/index.html``); its script and style sheet come from
+    ``/static/`` (the package's ``static`` directory, nothing else).
+``/api/...``
+    :mod:`bayesteach.web.api`: stored sessions, replays, session files, status.
+``WS /ws?seed=N&layout=paper``
+    One live teaching session (:class:`~bayesteach.web.live.LiveSession`); the messages
+    are those of :mod:`bayesteach.web.protocol`.
+
+Concurrency. Each WebSocket has two coroutines on the server's event loop: a *clock* that
+every 1/25 s advances its world by the simulated time that passed (times the speed) and
+sends a ``frame``, and a *reader* that carries out the tab's requests. They share an
+:class:`asyncio.Lock`, so requests and frames never interleave inside a step. Physics steps
+take tens of microseconds, so stepping on the event loop keeps 20 tabs at 25 frames/s
+on two cores; what can take longer (executing the learned task, waiting for the store)
+runs in worker threads, and store writes go through one writer thread
+(:class:`~bayesteach.web.live.EventWriter`).
+
+The application's only shared mutable state is its :class:`SessionRegistry`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import json
+import logging
+import math
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any, Literal
+from urllib.parse import urlsplit
+
+from fastapi import FastAPI, Query, WebSocket
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.websockets import WebSocketDisconnect, WebSocketState
+
+from ..store import Store, default_db_path
+from .api import router
+from .live import FRAME_HZ, PAUSED_FRAME_HZ, EventWriter, LiveSession
+from .protocol import MAX_SPEED, Finish, ProtocolError, error_message, parse_client_message
+
+__all__ = ["STATIC_DIR", "SessionRegistry", "create_app"]
+
+log = logging.getLogger(__name__)
+
+STATIC_DIR = Path(__file__).resolve().parent / "static"
+"""The page's files (package data)."""
+
+_PAGE_HEADERS = {
+    "Content-Security-Policy": "default-src 'self'; img-src 'self' data:; "
+                               "connect-src 'self'; frame-ancestors 'none'",
+    "Cache-Control": "no-cache",
+    "X-Content-Type-Options": "nosniff",
+}
+
+
+class SessionRegistry:
+    """The live WebSocket sessions of one application.
+
+    Parameters
+    ----------
+    max_sessions : int
+        More concurrent tabs than this are refused (close code 1013, try again later).
+    """
+
+    def __init__(self, max_sessions: int) -> None:
+        self.max_sessions = max_sessions
+        self._live: dict[int, _Connection] = {}
+        self._numbers = itertools.count(1)
+
+    def __len__(self) -> int:
+        return len(self._live)
+
+    def add(self, conn: _Connection) -> int | None:
+        """Register ``conn``; its number, or None when the server is full."""
+        if len(self._live) >= self.max_sessions:
+            return None
+        number = next(self._numbers)
+        self._live[number] = conn
+        return number
+
+    def remove(self, number: int) -> None:
+        self._live.pop(number, None)
+
+    def close_all(self) -> None:
+        """End every live session (server shutdown): their ``end`` events are written."""
+        for conn in list(self._live.values()):
+            if conn.live is not None:
+                conn.live.close()
+
+
+class _Connection:
+    """One WebSocket: its :class:`LiveSession`, its clock and its reader."""
+
+    def __init__(self, ws: WebSocket) -> None:
+        self.ws = ws
+        self.live: LiveSession | None = None
+        self.lock = asyncio.Lock()
+        self._finishing: asyncio.Future[Any] | None = None
+
+    async def send(self, msg: dict[str, Any]) -> None:
+        await self.ws.send_text(json.dumps(msg, separators=(",", ":"), allow_nan=False))
+
+    async def finish(self) -> None:
+        """Done teaching: the learned task, then its execution (in a worker thread)."""
+        assert self.live is not None
+        self._finishing = asyncio.ensure_future(asyncio.to_thread(self.live.finish))
+        try:
+            msgs = await asyncio.shield(self._finishing)
+        finally:
+            if self._finishing.done():
+                self._finishing = None
+        for msg in msgs:
+            await self.send(msg)
+
+    async def clock(self) -> None:
+        """Advance the world in real time (times the speed) and stream frames."""
+        live = self.live
+        assert live is not None
+        now = asyncio.get_running_loop().time
+        period = 1.0 / FRAME_HZ
+        last = next_at = now()
+        last_frame = -math.inf
+        while True:
+            next_at += period
+            delay = next_at - now()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            elif delay < -period:
+                next_at = now()  # fell behind: carry on from now, do not burst
+            async with self.lock:
+                t = now()
+                for msg in live.advance(t - last):
+                    await self.send(msg)
+                last = t
+                if live.teacher_done:
+                    await self.finish()
+                elif not live.finished and (
+                        live.running or t - last_frame >= 1.0 / PAUSED_FRAME_HZ):
+                    await self.send(live.frame())
+                    last_frame = t
+
+    async def read(self) -> None:
+        """Carry out the tab's requests until it goes away."""
+        live = self.live
+        assert live is not None
+        while True:
+            message = await self.ws.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            text = message.get("text")
+            try:
+                request = parse_client_message(text if text is not None
+                                               else message.get("bytes"))
+                async with self.lock:
+                    if isinstance(request, Finish):
+                        await self.finish()
+                    else:
+                        for msg in live.handle(request):
+                            await self.send(msg)
+            except ProtocolError as exc:
+                async with self.lock:
+                    await self.send(error_message(exc))
+
+    async def close(self) -> None:
+        """End the session cleanly: wait for a finish in progress, then the ``end`` event."""
+        if self._finishing is not None:
+            with contextlib.suppress(Exception):
+                await self._finishing
+        if self.live is not None:
+            self.live.close()
+
+
+def create_app(db: str | Path | None = None, *, speed: float = 1.0,
+               max_sessions: int = 64, store: Store | None = None) -> FastAPI:
+    """The bayesteach web application.
+
+    Parameters
+    ----------
+    db : str or Path, optional
+        The session store; :func:`~bayesteach.store.default_db_path` if omitted. Opened at
+        startup, closed at shutdown.
+    speed : float
+        Initial simulation speed of every tab (simulated seconds per second).
+    max_sessions : int
+        Concurrent teaching tabs allowed.
+    store : Store, optional
+        An open store to use instead of ``db`` (left open at shutdown).
+
+    Returns
+    -------
+    FastAPI
+    """
+    if not (isinstance(speed, int | float) and math.isfinite(speed)
+            and 0.0 < speed <= MAX_SPEED):
+        raise ValueError(f"speed must be in (0, {MAX_SPEED:g}], got {speed!r}")
+    if isinstance(max_sessions, bool) or not isinstance(max_sessions, int) or max_sessions < 1:
+        raise ValueError(f"max_sessions must be an int >= 1, got {max_sessions!r}")
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        own = store is None
+        st = Store(db if db is not None else default_db_path()) if own else store
+        writer = EventWriter(st)
+        app.state.store, app.state.writer = st, writer
+        app.state.registry = SessionRegistry(max_sessions)
+        app.state.speed = float(speed)
+        log.info("bayesteach web: store %s", st.path)
+        try:
+            yield
+        finally:
+            app.state.registry.close_all()
+            await asyncio.to_thread(writer.close)
+            if own:
+                st.close()
+
+    app = FastAPI(title="bayesteach", summary="Teach a robot with a spacebar",
+                  lifespan=lifespan)
+    app.include_router(router)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(STATIC_DIR / "index.html", media_type="text/html",
+                            headers=_PAGE_HEADERS)
+
+    @app.websocket("/ws")
+    async def teach(ws: WebSocket,
+                    seed: int | None = Query(default=None, ge=0, lt=2**63),
+                    layout: Literal["random", "paper"] = "random") -> None:
+        if not _same_origin(ws):
+            log.warning("refused a WebSocket from origin %s", ws.headers.get("origin"))
+            await ws.close(code=1008)
+            return
+        await ws.accept()
+        registry: SessionRegistry = ws.app.state.registry
+        conn = _Connection(ws)
+        number = registry.add(conn)
+        if number is None:
+            await conn.send({"type": "error", "field": None, "request": None,
+                             "message": f"the server is full ({registry.max_sessions} "
+                                        f"sessions); try again later"})
+            await ws.close(code=1013)
+            return
+        tasks: list[asyncio.Task[None]] = []
+        try:
+            conn.live = LiveSession(ws.app.state.writer, seed=seed, layout=layout,
+                                    speed=ws.app.state.speed, number=number)
+            await conn.send(conn.live.hello())
+            tasks = [asyncio.create_task(conn.clock(), name=f"bayesteach-clock-{number}"),
+                     asyncio.create_task(conn.read(), name=f"bayesteach-reader-{number}")]
+            done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+            for task in done:
+                exc = task.exception()
+                if exc is not None and not isinstance(exc, WebSocketDisconnect):
+                    log.error("tab %d failed", number, exc_info=exc)
+        except WebSocketDisconnect:
+            pass
+        finally:
+            for task in tasks:
+                task.cancel()
+            for task in tasks:
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await task
+            await conn.close()
+            registry.remove(number)
+            if ws.client_state is WebSocketState.CONNECTED:
+                with contextlib.suppress(Exception):
+                    await ws.close(code=1011)
+            log.info("tab %d closed", number)
+
+    return app
+
+
+def _same_origin(ws: WebSocket) -> bool:
+    """A browser's WebSocket must come from this server's own page (no cross-site use)."""
+    origin = ws.headers.get("origin")
+    if origin is None:  # not a browser (a script, the tests)
+        return True
+    return urlsplit(origin).netloc == ws.headers.get("host", "")

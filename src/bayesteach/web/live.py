@@ -1,0 +1,536 @@
+"""One browser tab's teaching session on the server, and the thread that stores its events.
+
+:class:`LiveSession` is synchronous and knows nothing of WebSockets: it holds the room, the
+:class:`~bayesteach.teaching.TeachingLoop` (and, in "watch" mode, a simulated teacher),
+advances the world by however much simulated time a wall-clock interval is worth at the
+chosen speed (:meth:`LiveSession.advance`), carries out the client's requests
+(:meth:`LiveSession.handle`, messages of :mod:`bayesteach.web.protocol`) and returns the
+messages to send back. :mod:`bayesteach.web.app` drives one per WebSocket.
+
+Storage. Every event of the loop goes to the store through an :class:`EventWriter`, a
+single thread that commits each event in its own transaction (``StoreSink``), so a slow
+disk never holds up the frames of 20 tabs. A session reaches the store at its first
+reward (its earlier events are kept and written then): arranging the room, or opening a tab
+and closing it without teaching, stores nothing. From then on each event is committed
+within milliseconds, and a tab closed mid-teaching gets its ``end`` event.
+
+Randomness. A tab's generator is seeded from ``?seed=`` or from the OS; each room gets an
+integer seed (the tab's seed for the first room) split like :func:`bayesteach.teaching.simulate`
+splits its seed (layout, robot, camera; the simulated teacher uses ``[seed, 1]`` as the CLI
+does), so watching the shaping teacher in a random room with seed ``s`` reproduces
+``bayesteach simulate --seed s`` press for press, whatever the speed or pauses.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+from functools import singledispatchmethod
+from typing import Any
+
+import numpy as np
+
+from ..models import LearnedTask
+from ..replay import SignalReport
+from ..session import Event, Header
+from ..teaching import TEACHERS, StoreSink, Task, TeachingLoop
+from ..teaching.teachers import Teacher
+from ..world.physics import WorldParams, initial, observe
+from .protocol import (
+    MAX_SPEED,
+    MoveBall,
+    NewRoom,
+    Pause,
+    ProtocolError,
+    Reward,
+    SpeedChange,
+    Watch,
+)
+
+__all__ = [
+    "FRAME_HZ",
+    "PAPER_BALLS",
+    "PAPER_ROBOT",
+    "PAPER_TASK",
+    "EventWriter",
+    "LiveSession",
+    "QueuedSink",
+    "describe_learned",
+    "learned_json",
+    "state_json",
+]
+
+log = logging.getLogger(__name__)
+
+FRAME_HZ = 25.0
+"""Frames per second sent while the world runs."""
+
+PAUSED_FRAME_HZ = 2.0
+"""Frames per second sent while paused (the world does not change)."""
+
+MAX_STEP_S = 2.0
+"""At most this much simulated time per :meth:`LiveSession.advance`; a stalled server
+drops the rest rather than racing to catch up."""
+
+PAPER_ROBOT = (1300.0, 1400.0, 0.0)
+"""The robot's start pose in the paper's room (Fig. 3), mm and rad."""
+
+PAPER_BALLS = ((700.0, 2000.0), (2300.0, 1000.0), (1550.0, 2550.0))
+"""The demo's ball layout (``bayesteach demo``): ball 1 is to go a foot from ball 2."""
+
+PAPER_TASK = Task(mov=1, wrt=2, distance_mm=305.0)
+"""The paper's task: move ball 1 to one foot (305 mm) from ball 2 (section V)."""
+
+
+# ---- messages ---------------------------------------------------------------------------------
+def state_json(world: Any) -> dict[str, Any]:
+    """``{robot, balls, held}`` of a snapshot or world state, rounded for the wire.
+
+    Parameters
+    ----------
+    world : Snapshot or WorldState
+        ``robot`` (3,) and ``balls`` (B, 2) in mm and rad.
+    """
+    x, y, h = (float(v) for v in world.robot)
+    return {"robot": [round(x, 1), round(y, 1), round(h, 4)],
+            "balls": [[round(float(bx), 1), round(float(by), 1)] for bx, by in world.balls],
+            "held": int(world.held)}
+
+
+def describe_learned(lt: LearnedTask) -> str:
+    """The learned task in words, e.g. ``"move ball 1 to 31 cm from ball 2, 93 % sure"``.
+
+    ``Mov = 0`` is the robot moving itself (model.md, "Hidden variables"); without a
+    distance yet (model.md, "The learned task": ``d*`` undefined) the sentence says so.
+    """
+    what = "the robot itself" if lt.mov == 0 else f"ball {lt.mov}"
+    sure = f"{100 * lt.probability:.0f} % sure"
+    if lt.distance_mm is None:
+        return f"move {what} relative to ball {lt.wrt} (no distance yet), {sure}"
+    return f"move {what} to {lt.distance_mm / 10:.0f} cm from ball {lt.wrt}, {sure}"
+
+
+def learned_json(lt: LearnedTask) -> dict[str, Any]:
+    """``{mov, wrt, distance_mm, probability, text}`` of a learned task."""
+    return {"mov": lt.mov, "wrt": lt.wrt, "distance_mm": lt.distance_mm,
+            "probability": lt.probability, "text": describe_learned(lt)}
+
+
+def _task_json(task: Task | None) -> dict[str, Any] | None:
+    if task is None:
+        return None
+    return {"mov": task.mov, "wrt": task.wrt, "distance_mm": task.distance_mm}
+
+
+# ---- storage ------------------------------------------------------------------------------------
+class EventWriter:
+    """A thread that commits the live sessions' events to a store, one transaction each.
+
+    Parameters
+    ----------
+    store : bayesteach.store.Store
+        Shared with the REST handlers (it serialises access with its own lock).
+
+    Notes
+    -----
+    Events are written in the order they were put, per session and overall. A failing
+    write is logged and does not stop the thread.
+    """
+
+    def __init__(self, store: Any) -> None:
+        self.store = store
+        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, name="bayesteach-store-writer",
+                                        daemon=True)
+        self._thread.start()
+
+    def sink(self, source: str = "web") -> QueuedSink:
+        """A sink for one :class:`~bayesteach.teaching.TeachingLoop`."""
+        return QueuedSink(self, StoreSink(self.store, source=source))
+
+    def put(self, target: StoreSink, header: Header, event: Event) -> None:
+        self._queue.put((target, header, event))
+
+    def flush(self, timeout: float = 10.0) -> bool:
+        """Wait until everything put so far is committed; False on timeout."""
+        done = threading.Event()
+        self._queue.put(done)
+        return done.wait(timeout)
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Write what is queued, then stop the thread."""
+        self._queue.put(None)
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            log.error("the store writer did not finish within %.0f s", timeout)
+
+    def _run(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            if isinstance(item, threading.Event):
+                item.set()
+                continue
+            target, header, event = item
+            try:
+                target(header, event)
+            except Exception:
+                log.exception("could not store an event of web session %s", target.session_id)
+
+
+class QueuedSink:
+    """A :class:`~bayesteach.teaching.TeachingLoop` sink writing through an :class:`EventWriter`.
+
+    Events are held back until :meth:`activate` (the first reward), then every event goes
+    to the writer as it is recorded.
+    """
+
+    def __init__(self, writer: EventWriter, target: StoreSink) -> None:
+        self._writer, self._target = writer, target
+        self._pending: list[tuple[Header, Event]] = []
+        self.active = False
+
+    def __call__(self, header: Header, event: Event) -> None:
+        if self.active:
+            self._writer.put(self._target, header, event)
+        else:
+            self._pending.append((header, event))
+
+    def activate(self) -> None:
+        """Store this session: write the events kept so far, and all later ones."""
+        if not self.active:
+            self.active = True
+            for header, event in self._pending:
+                self._writer.put(self._target, header, event)
+            self._pending.clear()
+
+    @property
+    def session_id(self) -> int | None:
+        """The store's id of the session, once its first event is committed."""
+        return self._target.session_id
+
+
+# ---- the session --------------------------------------------------------------------------------
+class LiveSession:
+    """The room, the robot and the teacher of one browser tab.
+
+    Parameters
+    ----------
+    writer : EventWriter or None
+        Where the sessions' events are stored; None stores nothing.
+    seed : int, optional
+        Seeds the first room (its seed is ``seed``) and the seeds of later rooms; from the
+        OS when omitted.
+    layout : {"random", "paper"}
+        The first room: drawn from its seed, or the paper's (Fig. 3).
+    speed : float
+        Simulated seconds per wall-clock second, in ``(0, MAX_SPEED]``.
+    world_params : WorldParams, optional
+    number : int
+        This connection's number on the server (for logs and the ``hello`` message).
+
+    Attributes
+    ----------
+    loop : TeachingLoop
+        The current teaching session.
+    mode : str
+        ``"teach"`` (a person presses) or ``"watch"`` (a simulated teacher does).
+    finished : bool
+        "Done teaching" happened (or the simulated teacher was satisfied).
+    """
+
+    def __init__(self, writer: EventWriter | None, *, seed: int | None = None,
+                 layout: str = "random", speed: float = 1.0, world_params: WorldParams | None = None,
+                 number: int = 0) -> None:
+        self.writer = writer
+        self.wp = world_params if world_params is not None else WorldParams()
+        self.number = number
+        self.speed = _check_speed(speed)
+        self.paused = False
+        root = np.random.SeedSequence(seed)
+        self._room_seeds = np.random.default_rng(root)
+        self._debt = 0.0
+        first = seed if seed is not None else self._draw_seed()
+        self._new_room(first, layout)
+
+    # ---- rooms -------------------------------------------------------------------------------
+    def _draw_seed(self) -> int:
+        return int(self._room_seeds.integers(2**31))
+
+    def _new_room(self, seed: int, layout: str) -> None:
+        s_layout, _, _ = np.random.SeedSequence(seed).spawn(3)
+        if layout == "paper":
+            start = initial(self.wp, None, robot=list(PAPER_ROBOT),
+                            balls=[list(b) for b in PAPER_BALLS])
+        else:
+            start = initial(self.wp, np.random.default_rng(s_layout))
+        self.room_seed, self.layout, self._start = seed, layout, start
+        self._begin("teach")
+
+    def _begin(self, mode: str, teacher: str | None = None, task: Task | None = None) -> None:
+        """Start a teaching session in the current room's start layout."""
+        seed = self.room_seed
+        _, s_robot, s_camera = np.random.SeedSequence(seed).spawn(3)
+        wp = self.wp
+        camera = (np.random.default_rng(s_camera)
+                  if (wp.camera_noise_mm or wp.camera_noise_rad) else None)
+        self.mode, self.task = mode, task
+        self.teacher_name = teacher if teacher is not None else "person"
+        self.teacher: Teacher | None = (
+            TEACHERS[teacher](task, np.random.default_rng([seed, 1])) if teacher else None)
+        meta: dict[str, Any] = {"client": "web", "teacher": self.teacher_name, "seed": seed,
+                                "layout": self.layout, "engine": "collapsed",
+                                "selector": "sample"}
+        if task is not None:
+            meta["task"] = _task_json(task)
+        self.sink = self.writer.sink("web") if self.writer is not None else None
+        self.loop = TeachingLoop(self._start, wp, np.random.default_rng(s_robot),
+                                 camera_rng=camera, meta=meta, sink=self.sink)
+        self.finished = False
+        self._debt = 0.0
+        log.info("tab %d: %s session in room %d (%s)", self.number, mode, seed, self.layout)
+
+    def _end_current(self) -> None:
+        """Close the current teaching session (its ``end`` event) unless already closed."""
+        if not self.finished:
+            self.loop.finish()
+            self.finished = True
+
+    @property
+    def started(self) -> bool:
+        """Whether the current session has had a reward (and so is in the store)."""
+        return bool(self.loop.reports)
+
+    # ---- time --------------------------------------------------------------------------------
+    @property
+    def running(self) -> bool:
+        return not (self.paused or self.finished)
+
+    def advance(self, wall_s: float) -> list[dict[str, Any]]:
+        """Simulate what ``wall_s`` seconds of wall-clock time are worth at this speed.
+
+        The world moves in whole steps of ``dt``; the remainder carries over to the next
+        call. In "watch" mode the teacher watches every step and presses when it will.
+
+        Returns
+        -------
+        list of dict
+            ``signal`` messages of the simulated teacher's presses, in order.
+        """
+        if not self.running:
+            return []
+        dt = self.wp.dt
+        self._debt = min(self._debt + self.speed * max(wall_s, 0.0), MAX_STEP_S)
+        n = int(self._debt / dt + 1e-9)
+        self._debt -= n * dt
+        out: list[dict[str, Any]] = []
+        loop, teacher = self.loop, self.teacher
+        for _ in range(n):
+            loop.step()
+            if teacher is not None:
+                if teacher.observe(loop.t, observe(loop.world, self.wp)):
+                    out.append(self._press("teacher"))
+                if teacher.satisfied:
+                    break
+        return out
+
+    @property
+    def teacher_done(self) -> bool:
+        """The simulated teacher is satisfied (or gave up) and teaching should end."""
+        return self.teacher is not None and not self.finished and self.teacher.satisfied
+
+    def _press(self, by: str) -> dict[str, Any]:
+        rep: SignalReport = self.loop.press()
+        if self.sink is not None:
+            self.sink.activate()
+        reason = None
+        if by == "teacher":
+            records = getattr(self.teacher, "records", None)
+            reason = records[-1].reason if records else None
+        return {"type": "signal", "by": by, "reason": reason, "report": rep.to_json(),
+                **state_json(self.loop.snapshot()),
+                "learned": learned_json(self.loop.learned())}
+
+    # ---- messages ----------------------------------------------------------------------------
+    def hello(self) -> dict[str, Any]:
+        """The ``hello`` message: everything the page needs to (re)draw this session."""
+        wp, loop = self.wp, self.loop
+        post = loop.engine.posterior()
+        names = loop.model.static_names
+        n = wp.n_balls
+        return {
+            "type": "hello", "session": self.number, "seed": self.room_seed,
+            "layout": self.layout, "mode": self.mode, "teacher": self.teacher_name,
+            "task": _task_json(self.task), "room": [wp.room_width, wp.room_height],
+            "params": {"n_balls": n, "robot_radius": wp.robot_radius,
+                       "ball_radius": wp.ball_radius, "ring_distance": wp.ring_distance,
+                       "capture_radius": wp.capture_radius, "dt": wp.dt},
+            **state_json(self._start), "t": loop.t, "speed": self.speed,
+            "paused": self.paused, "max_speed": MAX_SPEED,
+            "prior": {"mov": {str(k): v for k, v in post.marginal("mov").items()},
+                      "wrt": {str(k): v for k, v in post.marginal("wrt").items()},
+                      "entropy_bits": {name: post.entropy(name) for name in names}},
+            "max_entropy_bits": {"mov": math.log2(n + 1), "wrt": math.log2(n)},
+            "learned": learned_json(loop.learned()),
+            "teachers": sorted(TEACHERS), "paper_task": _task_json(PAPER_TASK),
+        }
+
+    def frame(self) -> dict[str, Any]:
+        """The ``frame`` message: the world now."""
+        return {"type": "frame", "t": round(self.loop.t, 3), **state_json(self.loop.world),
+                "speed": self.speed, "paused": self.paused,
+                "signals": len(self.loop.reports)}
+
+    @singledispatchmethod
+    def handle(self, msg: Any) -> list[dict[str, Any]]:
+        """Carry out one client request (except ``finish``: see :meth:`finish`).
+
+        Parameters
+        ----------
+        msg : Reward, Pause, SpeedChange, NewRoom, MoveBall or Watch
+
+        Returns
+        -------
+        list of dict
+            The messages to send back.
+
+        Raises
+        ------
+        ProtocolError
+            The request is impossible now; nothing has changed.
+        """
+        raise ProtocolError(f"cannot handle {type(msg).__name__} here")
+
+    @handle.register
+    def _(self, msg: Reward) -> list[dict[str, Any]]:
+        if self.finished:
+            raise ProtocolError("teaching is over: start a new room (or teach again)",
+                                request="reward")
+        if self.mode == "watch":
+            raise ProtocolError("a simulated teacher is teaching; start a new room to teach "
+                                "yourself", request="reward")
+        return [self._press("you")]
+
+    @handle.register
+    def _(self, msg: Pause) -> list[dict[str, Any]]:
+        self.paused = msg.paused
+        return [self.frame()]
+
+    @handle.register
+    def _(self, msg: SpeedChange) -> list[dict[str, Any]]:
+        self.speed = _check_speed(msg.value)
+        return [self.frame()]
+
+    @handle.register
+    def _(self, msg: NewRoom) -> list[dict[str, Any]]:
+        seed = msg.seed
+        if msg.layout == "same":
+            if seed is not None:
+                raise ProtocolError("layout 'same' keeps the room: give no seed",
+                                    field="seed", request="new_room")
+            self._end_current()
+            self._begin("teach")
+        else:
+            if msg.layout == "paper" and self.wp.n_balls != len(PAPER_BALLS):
+                raise ProtocolError(f"the paper's room has {len(PAPER_BALLS)} balls",
+                                    field="layout", request="new_room")
+            self._end_current()
+            self._new_room(seed if seed is not None else self._draw_seed(), msg.layout)
+        return [self.hello()]
+
+    @handle.register
+    def _(self, msg: MoveBall) -> list[dict[str, Any]]:
+        n = self.wp.n_balls
+        if msg.ball > n:
+            raise ProtocolError(f"there is no ball {msg.ball}: the balls are 1..{n}",
+                                field="ball", request="move_ball")
+        if self.mode == "watch" and not self.finished:
+            raise ProtocolError("the simulated teacher is teaching: start a new room to "
+                                "arrange it", request="move_ball")
+        if self.started and not self.finished:
+            raise ProtocolError("balls can be moved only before the first reward",
+                                field="ball", request="move_ball")
+        balls = np.array(self._start.balls)
+        balls[msg.ball - 1] = (msg.x, msg.y)
+        try:
+            start = initial(self.wp, None, robot=self._start.robot, balls=balls)
+        except ValueError as exc:
+            raise ProtocolError(str(exc), field="ball", request="move_ball") from None
+        self._end_current()
+        self._start = start
+        self.layout = "arranged"
+        self._begin("teach")
+        return [self.hello()]
+
+    @handle.register
+    def _(self, msg: Watch) -> list[dict[str, Any]]:
+        if msg.teacher not in TEACHERS:
+            raise ProtocolError(f"unknown teacher {msg.teacher!r}; valid: "
+                                f"{', '.join(sorted(TEACHERS))}", field="teacher",
+                                request="watch")
+        task = PAPER_TASK
+        if msg.task is not None:
+            try:
+                task = Task(msg.task.mov, msg.task.wrt, msg.task.distance_mm)
+                task.check_fits(self.loop.snapshot())
+            except ValueError as exc:
+                raise ProtocolError(str(exc), field="task", request="watch") from None
+        self._end_current()
+        self._begin("watch", msg.teacher, task)
+        return [self.hello()]
+
+    # ---- the end -------------------------------------------------------------------------------
+    def finish(self) -> list[dict[str, Any]]:
+        """"Done teaching": close the session, then execute the learned task (Fig. 4).
+
+        Slow (the whole execution is simulated, up to ``execution_timeout_s``): the server
+        runs it in a worker thread, the world being stopped meanwhile.
+
+        Returns
+        -------
+        list of dict
+            The ``learned`` and ``execution`` messages.
+
+        Raises
+        ------
+        ProtocolError
+            Already finished.
+        """
+        if self.finished:
+            raise ProtocolError("teaching is already over", request="finish")
+        self._end_current()
+        loop = self.loop
+        lt = loop.learned()
+        execution = loop.execute(self.task)
+        session_id = None
+        if self.sink is not None and self.sink.active and self.writer is not None:
+            self.writer.flush()
+            session_id = self.sink.session_id
+        learned = learned_json(lt)
+        log.info("tab %d: done after %d signals: %s", self.number, len(loop.reports),
+                 learned["text"])
+        states = [{"t": round(ev.t, 3), **state_json(ev.snapshot)}
+                  for ev in execution.session.states]
+        return [
+            {"type": "learned", "learned": learned, "signals": len(loop.reports),
+             "session_id": session_id},
+            {"type": "execution", "status": execution.status,
+             "separation_mm": execution.separation_mm, "error_mm": execution.error_mm,
+             "learned": learned, "states": states},
+        ]
+
+    def close(self) -> None:
+        """The tab is gone: end the teaching session (an ``end`` event if it was stored)."""
+        self._end_current()
+
+
+def _check_speed(speed: float) -> float:
+    if isinstance(speed, bool) or not isinstance(speed, int | float) or not (
+            math.isfinite(speed) and 0.0 < speed <= MAX_SPEED):
+        raise ProtocolError(f"speed must be in (0, {MAX_SPEED:g}], got {speed!r}",
+                            field="value", request="speed")
+    return float(speed)
+
