@@ -84,7 +84,7 @@ PAPER_TASK = Task(mov=1, wrt=2, distance_mm=305.0)
 """The paper's task: move ball 1 to one foot (305 mm) from ball 2 (section V)."""
 
 
-# ---- messages ---------------------------------------------------------------------------------
+# ---- messages --------------------------------------------------------------------------------
 def state_json(world: Any) -> dict[str, Any]:
     """``{robot, balls, held}`` of a snapshot or world state, rounded for the wire.
 
@@ -106,10 +106,11 @@ def describe_learned(lt: LearnedTask) -> str:
     distance yet (model.md, "The learned task": ``d*`` undefined) the sentence says so.
     """
     what = "the robot itself" if lt.mov == 0 else f"ball {lt.mov}"
-    sure = f"{100 * lt.probability:.0f} % sure"
+    sure = f"{math.floor(100 * lt.probability + 0.5)} % sure"
     if lt.distance_mm is None:
         return f"move {what} relative to ball {lt.wrt} (no distance yet), {sure}"
-    return f"move {what} to {lt.distance_mm / 10:.0f} cm from ball {lt.wrt}, {sure}"
+    cm = math.floor(lt.distance_mm / 10 + 0.5)  # half up: 305 mm is 31 cm
+    return f"move {what} to {cm} cm from ball {lt.wrt}, {sure}"
 
 
 def learned_json(lt: LearnedTask) -> dict[str, Any]:
@@ -124,7 +125,7 @@ def _task_json(task: Task | None) -> dict[str, Any] | None:
     return {"mov": task.mov, "wrt": task.wrt, "distance_mm": task.distance_mm}
 
 
-# ---- storage ------------------------------------------------------------------------------------
+# ---- storage ---------------------------------------------------------------------------------
 class EventWriter:
     """A thread that commits the live sessions' events to a store, one transaction each.
 
@@ -213,7 +214,7 @@ class QueuedSink:
         return self._target.session_id
 
 
-# ---- the session --------------------------------------------------------------------------------
+# ---- the session -----------------------------------------------------------------------------
 class LiveSession:
     """The room, the robot and the teacher of one browser tab.
 
@@ -243,8 +244,8 @@ class LiveSession:
     """
 
     def __init__(self, writer: EventWriter | None, *, seed: int | None = None,
-                 layout: str = "random", speed: float = 1.0, world_params: WorldParams | None = None,
-                 number: int = 0) -> None:
+                 layout: str = "random", speed: float = 1.0,
+                 world_params: WorldParams | None = None, number: int = 0) -> None:
         self.writer = writer
         self.wp = world_params if world_params is not None else WorldParams()
         self.number = number

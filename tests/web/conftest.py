@@ -1,0 +1,93 @@
+"""Fixtures of the web tests: a real server in a subprocess, and a client helper."""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Coroutine, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from bayesteach.web.screenshot import free_port
+
+
+@dataclass(frozen=True)
+class Server:
+    base_url: str
+    ws_url: str
+    db: Path
+
+    def get(self, path: str) -> httpx.Response:
+        return httpx.get(self.base_url + path, timeout=10)
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """``python -m bayesteach.web`` on a free loopback port with a temporary store."""
+    db = tmp_path_factory.mktemp("web") / "sessions.db"
+    port = free_port()
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bayesteach.web", "--port", str(port), "--db", str(db)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 30
+    while True:
+        if proc.poll() is not None:
+            out = proc.stdout.read() if proc.stdout else ""
+            pytest.fail(f"the server exited with {proc.returncode}:\n{out}")
+        try:
+            if httpx.get(base + "/api/status", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            pass
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail("the server did not start within 30 s")
+        time.sleep(0.05)
+    try:
+        yield Server(base, f"ws://127.0.0.1:{port}/ws", db)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+def run_async(coro: Coroutine[Any, Any, Any], timeout: float = 60.0) -> Any:
+    """Run ``coro`` on a fresh event loop in a worker thread (isolated from Playwright's)."""
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coro).result(timeout)
+
+
+async def receive_until(ws: Any, type_: str, timeout: float = 10.0) -> dict[str, Any]:
+    """The next message of ``type_`` from a websockets client, skipping others."""
+    async with asyncio.timeout(timeout):
+        while True:
+            msg = json.loads(await ws.recv())
+            if msg["type"] == type_:
+                return msg
+
+
+def wait_for(predicate: Any, timeout: float = 10.0, interval: float = 0.05) -> Any:
+    """Poll ``predicate()`` until it returns something truthy; that value, or fail."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout} s waiting for {predicate}")
+        time.sleep(interval)
