@@ -5,17 +5,19 @@ from .base import Engine
 from .collapsed import CollapsedEngine
 from .enumerate import DEFAULT_MEMORY_CAP, EnumerateEngine
 from .errors import InconsistentEvidence, MemoryCapExceeded
+from .particles import ParticleEngine
 from .posterior import Posterior, Samples, entropy_bits
 from .protocol import TaskModel
 
 __all__ = [
     "ENGINES", "Engine", "CollapsedEngine", "EnumerateEngine", "DEFAULT_MEMORY_CAP",
-    "InconsistentEvidence", "MemoryCapExceeded", "Posterior", "Samples", "TaskModel",
-    "entropy_bits",
+    "InconsistentEvidence", "MemoryCapExceeded", "ParticleEngine", "Posterior", "Samples",
+    "TaskModel", "entropy_bits",
 ]
 
 #: engines by name: ``ENGINES["collapsed"](model, start)``
 ENGINES: Registry[type[Engine]] = Registry("engine", {
     "enumerate": EnumerateEngine,
     "collapsed": CollapsedEngine,
+    "particles": ParticleEngine,
 })
