@@ -1,0 +1,165 @@
+"""The real server (uvicorn in a subprocess) under WebSocket clients: frame rate, errors,
+closed tabs."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import time
+
+import pytest
+from websockets.asyncio.client import connect
+from websockets.exceptions import InvalidStatus
+
+from .conftest import receive_until, run_async, wait_for
+
+log = logging.getLogger(__name__)
+
+N_CLIENTS = 20
+MEASURE_S = 4.0
+MIN_FPS = 15.0
+
+
+async def _client(url: str, window: list[float]) -> dict:
+    """One tab: read everything; in the window ``[start, stop)`` count the frames that
+    arrive and reward once a second."""
+    async with connect(url, max_size=2**20) as ws:
+        hello = await receive_until(ws, "hello")
+        frames, signals, first_t, last_t = 0, 0, None, None
+        next_reward = None
+        while (now := time.monotonic()) < window[1]:
+            inside = now >= window[0]
+            if inside and next_reward is None:
+                next_reward = now + 0.5
+            if next_reward is not None and now >= next_reward:
+                await ws.send(json.dumps({"type": "reward"}))
+                next_reward += 1.0
+            try:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=0.2))
+            except TimeoutError:
+                continue
+            if not inside:
+                continue
+            if msg["type"] == "frame":
+                frames += 1
+                first_t = msg["t"] if first_t is None else first_t
+                last_t = msg["t"]
+            elif msg["type"] == "signal":
+                signals += 1
+        return {"seed": hello["seed"], "fps": frames / (window[1] - window[0]),
+                "signals": signals, "sim_s": (last_t or 0.0) - (first_t or 0.0)}
+
+
+async def _many(ws_url: str, n: int) -> list[dict]:
+    window = [float("inf"), float("inf")]
+    tasks = [asyncio.create_task(_client(f"{ws_url}?seed={i}", window)) for i in range(n)]
+    await asyncio.sleep(1.5)  # every tab connected and greeted
+    start = time.monotonic()
+    window[:] = [start, start + MEASURE_S]
+    return await asyncio.gather(*tasks)
+
+
+def test_twenty_tabs_keep_their_frame_rate(server):
+    results = run_async(_many(server.ws_url, N_CLIENTS))
+    rates = sorted(r["fps"] for r in results)
+    log.warning("frames/s per client with %d clients over %.0f s: min %.1f, median %.1f, "
+                "max %.1f", N_CLIENTS, MEASURE_S, rates[0], rates[len(rates) // 2], rates[-1])
+    print(f"\n{N_CLIENTS} clients: frames/s min {rates[0]:.1f} median "
+          f"{rates[len(rates) // 2]:.1f} max {rates[-1]:.1f}")
+    assert len(results) == N_CLIENTS
+    assert rates[0] >= MIN_FPS, results
+    # each tab is its own session, advancing in real time (speed 1) and taking rewards
+    assert {r["seed"] for r in results} == set(range(N_CLIENTS))
+    for r in results:
+        assert r["signals"] >= MEASURE_S - 1
+        assert r["sim_s"] == pytest.approx(MEASURE_S, abs=0.5)
+    # closed tabs end their sessions, which are stored with every reward
+    wait_for(lambda: server.get("/api/status").json()["live_sessions"] == 0)
+    rows = wait_for(lambda: [r for r in server.get("/api/sessions").json()
+                             if r["meta"].get("seed") in range(N_CLIENTS) and r["ended"]
+                             and r["meta"]["teacher"] == "person"] or None)
+    assert len(rows) >= N_CLIENTS
+
+
+async def _bad_messages(ws_url: str) -> list[dict]:
+    async with connect(f"{ws_url}?seed=123") as ws:
+        await receive_until(ws, "hello")
+        replies = []
+        for text in ["{{{", '{"type": "teleport"}', '{"type": "reward", "hard": true}',
+                     '{"type": "move_ball", "ball": 7, "x": 1, "y": 1}', "[]",
+                     '{"type": "new_room", "layout": "same", "seed": 4}']:
+            await ws.send(text)
+            replies.append(await receive_until(ws, "error"))
+        await ws.send(b"\xff\xfe")
+        replies.append(await receive_until(ws, "error"))
+        await ws.send(json.dumps({"type": "reward"}))
+        replies.append(await receive_until(ws, "signal"))
+        replies.append(await receive_until(ws, "frame"))
+        return replies
+
+
+def test_bad_messages_over_a_real_socket(server):
+    *errors, signal, frame = run_async(_bad_messages(server.ws_url))
+    assert [e["field"] for e in errors] == [None, "type", "hard", "ball", None, "seed", None]
+    assert "unknown message type 'teleport'" in errors[1]["message"]
+    assert "no ball 7" in errors[3]["message"]
+    assert "binary" in errors[6]["message"]
+    assert signal["report"]["signal"] == 1 and signal["report"]["accepted"]
+    assert frame["signals"] == 1
+
+
+async def _teach_and_vanish(ws_url: str, abort: bool) -> dict:
+    ws = await connect(f"{ws_url}?seed={9000 + abort}")
+    await receive_until(ws, "hello")
+    await receive_until(ws, "frame")
+    await ws.send(json.dumps({"type": "reward"}))
+    sig = await receive_until(ws, "signal")
+    if abort:
+        ws.transport.abort()  # the tab is killed: no closing handshake
+    else:
+        await ws.close()
+    return sig
+
+
+@pytest.mark.parametrize("abort", [False, True], ids=["closed", "killed"])
+def test_a_closed_tab_ends_its_session_in_the_store(server, abort):
+    sig = run_async(_teach_and_vanish(server.ws_url, abort))
+
+    def mine():
+        rows = [r for r in server.get("/api/sessions").json()
+                if r["meta"].get("seed") == 9000 + abort]
+        return rows if rows and rows[0]["ended"] else None
+
+    (row,) = wait_for(mine)
+    assert row["n_signals"] == 1
+    replay = server.get(f"/api/sessions/{row['id']}/replay").json()
+    assert replay["reports"][0]["mov"] == pytest.approx(sig["report"]["mov"], abs=1e-12)
+    lines = server.get(f"/api/sessions/{row['id']}/file").text.splitlines()
+    assert json.loads(lines[-1])["event"] == "end"
+
+
+async def _cross_origin(ws_url: str) -> None:
+    async with connect(ws_url, origin="http://evil.example"):
+        pass
+
+
+def test_a_cross_site_page_cannot_open_a_session(server):
+    with pytest.raises(InvalidStatus) as info:
+        run_async(_cross_origin(server.ws_url))
+    assert info.value.response.status_code == 403
+
+
+def test_the_server_listens_on_loopback_only(server):
+    assert server.base_url.startswith("http://127.0.0.1:")
+    import argparse
+
+    from bayesteach.web.cli import register
+
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command")
+    register(sub)
+    ns = parser.parse_args(["serve"])
+    assert ns.host == "127.0.0.1" and ns.port == 8000 and ns.speed == 1.0 and ns.db is None
+    ns = parser.parse_args(["serve", "--host", "0.0.0.0", "--port", "9", "--speed", "3"])
+    assert (ns.host, ns.port, ns.speed) == ("0.0.0.0", 9, 3.0)
