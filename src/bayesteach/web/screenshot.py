@@ -86,8 +86,8 @@ def launch_chromium(playwright: Any) -> Any:
                                       headless=True)
 
 
-def take_screenshot(out: str | Path, *, base_url: str | None = None, seed: int = 5,
-                    speed: float = 20.0, rewards: int = 5, width: int = 1440,
+def take_screenshot(out: str | Path, *, base_url: str | None = None, browser: Any = None,
+                    seed: int = 5, speed: float = 20.0, rewards: int = 5, width: int = 1440,
                     height: int = 1000, timeout_s: float = 60.0) -> Path:
     """Save a PNG of the page while the simulated teacher teaches.
 
@@ -97,46 +97,65 @@ def take_screenshot(out: str | Path, *, base_url: str | None = None, seed: int =
         The PNG to write (its directory is created).
     base_url : str, optional
         A running server; by default one is started with a temporary store.
+    browser : playwright.sync_api.Browser, optional
+        A browser to use; by default chromium is launched (:func:`launch_chromium`).
     seed : int
-        The room's seed (``?seed=``).
+        The room's seed (``?seed=``); the room is the paper's (``?layout=paper``).
     speed : float
         Simulation speed while waiting for the rewards.
     rewards : int
-        Take the picture once this many rewards were given (or at ``timeout_s``).
+        Take the picture once this many rewards were given (or fail after ``timeout_s``).
     width, height : int
         The browser window, CSS pixels.
+    timeout_s : float
 
     Returns
     -------
     Path
         ``out``.
     """
-    from playwright.sync_api import sync_playwright
-
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp, contextmanager_or(base_url, tmp) as url, \
-            sync_playwright() as pw:
-        browser = launch_chromium(pw)
-        try:
-            # bypass_csp: Playwright's waits evaluate script text, which the page's CSP forbids
-            page = browser.new_page(viewport={"width": width, "height": height},
-                                    device_scale_factor=1, bypass_csp=True)
-            page.goto(f"{url}/?seed={seed}&layout=paper&speed={speed}")
-            page.wait_for_selector("#room[data-layout=paper]")
-            page.click("#watch-box summary")
-            page.click("[data-testid=watch]")
-            page.wait_for_function(
-                f"Number(document.querySelector('[data-testid=signal-count]').textContent)"
-                f" >= {rewards}", timeout=timeout_s * 1000)
-            page.click("[data-testid=pause]")
-            page.click("#watch-box summary")  # fold the form away again
-            page.mouse.move(0, 0)
-            page.wait_for_timeout(400)  # let the charts redraw
-            page.screenshot(path=str(out), full_page=True)
-        finally:
-            browser.close()
+    with tempfile.TemporaryDirectory() as tmp, contextmanager_or(base_url, tmp) as url:
+        if browser is not None:
+            _shoot(browser, url, out, seed, speed, rewards, width, height, timeout_s)
+            return out
+        from playwright.sync_api import sync_playwright
+
+        with sync_playwright() as pw:
+            own = launch_chromium(pw)
+            try:
+                _shoot(own, url, out, seed, speed, rewards, width, height, timeout_s)
+            finally:
+                own.close()
     return out
+
+
+def _shoot(browser: Any, url: str, out: Path, seed: int, speed: float, rewards: int,
+           width: int, height: int, timeout_s: float) -> None:
+    from playwright.sync_api import expect
+
+    page = browser.new_page(viewport={"width": width, "height": height},
+                            device_scale_factor=1)
+    try:
+        page.goto(f"{url}/?seed={seed}&layout=paper&speed={speed}")
+        page.wait_for_selector("#room[data-layout=paper]")
+        page.click("#watch-box summary")
+        page.click("[data-testid=watch]")
+        count = page.get_by_test_id("signal-count")
+        deadline = time.monotonic() + timeout_s
+        while int(count.text_content() or 0) < rewards:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"fewer than {rewards} rewards after {timeout_s:g} s")
+            page.wait_for_timeout(50)
+        page.click("[data-testid=pause]")
+        expect(page.get_by_test_id("mode")).to_have_text("paused")
+        page.click("#watch-box summary")  # fold the form away again
+        page.mouse.move(0, 0)
+        page.wait_for_timeout(400)  # let the charts redraw
+        page.screenshot(path=str(out), full_page=True)
+    finally:
+        page.close()
 
 
 @contextmanager

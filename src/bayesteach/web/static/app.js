@@ -160,6 +160,7 @@
       default:
         break;
     }
+    if (view && msg.type !== "frame") updateBelief(view);
     updateControls();
   }
 
@@ -168,6 +169,7 @@
     live = newView(msg, "live");
     $("room").dataset.layout = msg.layout;
     $("room").dataset.seed = String(msg.seed);
+    $("room").dataset.startBalls = JSON.stringify(msg.balls);
     if (!view || view.kind === "live") view = live;
     finishing = false;
     drag = null;

@@ -1,0 +1,225 @@
+"""The page in Debian's chromium, headless, driven by Playwright.
+
+These tests fail (they are not skipped) when chromium cannot start.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import struct
+import time
+
+import pytest
+from playwright.sync_api import expect, sync_playwright
+
+from bayesteach.web.screenshot import launch_chromium, take_screenshot
+
+LEARNED = re.compile(r"^move (ball \d|the robot itself) to \d+ cm from ball \d, \d+ % sure$")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_playwright() as pw:
+        try:
+            b = launch_chromium(pw)
+        except Exception as exc:  # the requirement: fail, never skip
+            pytest.fail(f"chromium cannot start: {exc}")
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser):
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    problems: list[str] = []
+    page.on("pageerror", lambda exc: problems.append(f"page error: {exc}"))
+    page.on("console", lambda m: problems.append(f"console {m.type}: {m.text}")
+            if m.type == "error" else None)
+    yield page
+    page.close()
+    assert problems == [], problems  # no script error, no CSP violation
+
+
+def number(page, testid: str) -> float:
+    return float(page.get_by_test_id(testid).text_content())
+
+
+def posterior(page) -> dict[str, float]:
+    out = {f"mov-{k}": number(page, f"p-mov-{k}") for k in range(4)}
+    out.update({f"wrt-{k}": number(page, f"p-wrt-{k}") for k in range(1, 4)})
+    return out
+
+
+def robot_x(page) -> str:
+    return page.locator("#room").get_attribute("data-robot-x")
+
+
+def wait_until(predicate, timeout: float = 15.0):
+    deadline = time.monotonic() + timeout
+    while not (value := predicate()):
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {predicate}")
+        time.sleep(0.05)
+    return value
+
+
+def set_speed(page, index: int) -> None:
+    page.locator("#speed").evaluate(
+        "(el, i) => { el.value = String(i); el.dispatchEvent(new Event('input')); }", index)
+
+
+def test_teach_with_the_spacebar_then_watch_the_robot_do_it(page, server):
+    page.goto(f"{server.base_url}/?seed=5&speed=4")
+    mode = page.get_by_test_id("mode")
+    count = page.get_by_test_id("signal-count")
+    expect(mode).to_have_text("teaching")
+    expect(count).to_have_text("0")
+    expect(page.get_by_test_id("p-mov-0")).to_have_text("0.333")
+    prior = posterior(page)
+    assert prior["mov-1"] == pytest.approx(0.222, abs=1e-3)
+
+    start_x = robot_x(page)
+    wait_until(lambda: robot_x(page) != start_x)  # the robot moves on its own
+    seen = [prior]
+    for i in range(1, 5):
+        page.keyboard.press("Space")
+        expect(count).to_have_text(str(i))
+        seen.append(posterior(page))
+        page.wait_for_timeout(500)
+    assert robot_x(page) != start_x
+    assert seen[1] != seen[0] and seen[4] != seen[1]  # the posterior changes with rewards
+    for p in seen:
+        assert all(0.0 <= v <= 1.0 for v in p.values())
+        assert sum(v for k, v in p.items() if k.startswith("mov")) == pytest.approx(1, abs=2e-3)
+        assert sum(v for k, v in p.items() if k.startswith("wrt")) == pytest.approx(1, abs=2e-3)
+
+    # holding the key down is one reward, not a burst (repeated keydowns are ignored)
+    page.keyboard.down("Space")
+    page.keyboard.down("Space")
+    page.keyboard.down("Space")
+    page.keyboard.up("Space")
+    expect(count).to_have_text("5")
+    # the on-screen button, as a touch screen would press it
+    page.get_by_test_id("reward").click()
+    expect(count).to_have_text("6")
+    page.wait_for_timeout(300)
+    assert count.text_content() == "6"
+
+    # rewards while paused: the same moment rewarded again, read as "this is it"
+    page.get_by_test_id("pause").click()
+    expect(mode).to_have_text("paused")
+    for i in (7, 8):
+        page.keyboard.press("Space")
+        expect(count).to_have_text(str(i))
+    page.get_by_test_id("pause").click()
+    expect(mode).to_have_text("teaching")
+
+    set_speed(page, 2)  # 1x, so that the execution can be watched
+    expect(page.locator("#speed-out")).to_have_text("1×")
+    page.get_by_test_id("finish").click()
+    learned = page.get_by_test_id("learned")
+    expect(learned).to_have_attribute("data-final", "true")
+    assert LEARNED.match(learned.text_content()), learned.text_content()
+    expect(mode).to_have_text("executing")
+    x0 = robot_x(page)
+    wait_until(lambda: robot_x(page) != x0, timeout=5)  # the robot performs the task
+    expect(mode).to_have_text("executed", timeout=30_000)
+    result = page.get_by_test_id("execution-result")
+    expect(result).to_have_attribute("data-status", "done")
+    assert re.search(r"done \(reached\): the robot ended \d+ cm from ball \d",
+                     result.text_content())
+    assert "stored as session" in result.text_content()
+    expect(page.get_by_test_id("reward")).to_be_disabled()
+    expect(page.get_by_test_id("finish")).to_be_disabled()
+
+    # the session is stored, listed, replayable and downloadable
+    sid = int(re.search(r"stored as session (\d+)", result.text_content()).group(1))
+    row = page.get_by_test_id(f"replay-{sid}")
+    expect(row).to_be_visible()
+    with page.expect_download() as info:
+        page.locator(f"a[href='/api/sessions/{sid}/file']").click()
+    lines = open(info.value.path(), encoding="utf-8").read().splitlines()
+    assert info.value.suggested_filename == f"bayesteach-session-{sid}.jsonl"
+    assert json.loads(lines[0])["format"] == "bayesteach.session"
+    assert sum(json.loads(x).get("event") == "signal" for x in lines) == 8
+    set_speed(page, 8)  # 50x
+    row.click()
+    expect(mode).to_have_text("replay")
+    expect(count).to_have_text("8", timeout=20_000)
+    expect(learned).to_have_attribute("data-final", "true", timeout=20_000)
+    assert LEARNED.match(learned.text_content())
+    page.get_by_test_id("back-live").click()
+    expect(mode).to_have_text("executed")
+
+
+def test_arrange_the_room_before_the_first_reward(page, server):
+    page.goto(f"{server.base_url}/?seed=8&layout=paper&speed=1")
+    room = page.locator("#room")
+    expect(room).to_have_attribute("data-layout", "paper")
+    box = room.bounding_box()
+    s = min((box["width"] - 56) / 3000, (box["height"] - 52) / 3000)
+
+    def screen(x: float, y: float) -> tuple[float, float]:
+        return box["x"] + 44 + x * s, box["y"] + 12 + (3000 - y) * s
+
+    # drag ball 3 from (1550, 2550) to (2500, 2500)
+    page.mouse.move(*screen(1550, 2550))
+    page.mouse.down()
+    page.mouse.move(*screen(2000, 2520), steps=5)
+    page.mouse.move(*screen(2500, 2500), steps=5)
+    page.mouse.up()
+    expect(room).to_have_attribute("data-layout", "arranged")
+    balls = json.loads(room.get_attribute("data-start-balls"))
+    assert balls[2] == pytest.approx([2500, 2500], abs=15)
+    assert balls[0] == [700.0, 2000.0] and balls[1] == [2300.0, 1000.0]
+
+    # dropping a ball onto another one is refused, with a message, and changes nothing
+    page.mouse.move(*screen(2500, 2500))
+    page.mouse.down()
+    page.mouse.move(*screen(2300, 1010), steps=8)
+    page.mouse.up()
+    expect(page.get_by_test_id("toast")).to_contain_text("overlap")
+    assert json.loads(room.get_attribute("data-start-balls")) == balls
+
+    # after the first reward the layout is fixed
+    page.keyboard.press("Space")
+    expect(page.get_by_test_id("signal-count")).to_have_text("1")
+    page.mouse.move(*screen(700, 2000))
+    page.mouse.down()
+    page.mouse.move(*screen(500, 500), steps=5)
+    page.mouse.up()
+    page.wait_for_timeout(300)
+    assert json.loads(room.get_attribute("data-start-balls")) == balls
+
+
+def test_watch_a_simulated_teacher(page, server):
+    page.goto(f"{server.base_url}/?seed=5&layout=paper&speed=30")
+    mode = page.get_by_test_id("mode")
+    expect(mode).to_have_text("teaching")
+    page.locator("#watch-box summary").click()
+    page.locator("#watch-mov").select_option("1")
+    page.locator("#watch-wrt").select_option("3")
+    page.locator("#watch-distance").fill("40")
+    page.get_by_test_id("watch").click()
+    expect(mode).to_have_text("watching")
+    expect(page.get_by_test_id("reward")).to_be_disabled()
+    expect(page.locator("#hint")).to_contain_text("move ball 1 to 40 cm from ball 3")
+    count = page.get_by_test_id("signal-count")
+    wait_until(lambda: int(count.text_content()) >= 2, timeout=20)  # presses as they happen
+    assert posterior(page)["mov-1"] > 0.3
+    # the spacebar does nothing while the simulated teacher teaches
+    n = int(count.text_content())
+    page.get_by_test_id("pause").click()
+    page.keyboard.press("Space")
+    page.wait_for_timeout(300)
+    assert int(count.text_content()) == n
+
+
+def test_screenshot_mid_teaching(browser, server, tmp_path):
+    out = take_screenshot(tmp_path / "teaching.png", base_url=server.base_url, browser=browser,
+                          speed=30, rewards=3)
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = struct.unpack(">II", data[16:24])
+    assert width == 1440 and height >= 900 and len(data) > 50_000
