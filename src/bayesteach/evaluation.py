@@ -1,0 +1,686 @@
+"""``bayesteach evaluate``: every learner under every teacher on the same seeded tasks.
+
+The grid is algorithms x teachers x episodes. Episode ``e`` has the same task, start layout
+and teacher generator for every algorithm and teacher (a *paired* comparison), all drawn
+from ``SeedSequence(seed)`` (:func:`episode_setup`):
+
+- child ``(e, 0)``: the task, ``Mov ~ U{0..3}``, ``WRT ~ U({1..3} minus {Mov})``,
+  separation ``~ U(150, 900)`` mm;
+- child ``(e, 1)``: the start layout (:func:`bayesteach.world.physics.initial`);
+- child ``(e, 2)``: the teacher's generator (reaction delays, silences, mistakes);
+- child ``(e, 3)``: the robot's seed (action selection, exploration).
+
+Episodes run in ``--workers`` processes (:class:`concurrent.futures.ProcessPoolExecutor`)
+or on a Ray cluster (``--backend ray``); results do not depend on the backend or the
+number of workers. Per (algorithm, teacher) the summary row (:func:`summarise`) has:
+
+``success_rate``              learned (Mov, WRT) right after the last press (at least one
+                              press) and, for the policy learners (qlearning, tamer), the
+                              greedy policy run 60 s from the start layout ends holding Mov
+                              within 50 mm of the target separation from WRT
+``median_signals_to_learn``   presses until the answer (Mov, WRT) is right for good (the
+``p90_signals_to_learn``      first press after which it stays right); an episode that
+                              never learns counts as infinitely many, so the median is
+                              ``null`` (shown as ∞) once half the episodes never learn
+``median_teaching_time_s``    until the teacher is satisfied (two final presses) or gives up
+                              (900 s)
+``median_execution_error_mm`` ``|dist(Mov, WRT) - d|`` of the true task after executing the
+                              learned task (policy learners: their greedy policy) from the
+                              start layout, over the episodes that could be executed
+                              (``executable_rate``)
+
+and ``correct_rate``, ``completion_rate``, ``median_signals``, ``give_up_rate``,
+``mistakes`` (mean mistaken presses per episode), ``success_ci95`` (Wilson interval).
+
+The report (``--report``) has the table, learning curves (``docs/eval_curves.png``) and
+the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import math
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ROW_KEYS",
+    "EvalConfig",
+    "Job",
+    "episode_setup",
+    "jobs_for",
+    "learning_curves",
+    "main_evaluate",
+    "markdown_table",
+    "plot_curves",
+    "register",
+    "run_grid",
+    "run_job",
+    "summarise",
+    "wilson",
+    "write_report",
+]
+
+log = logging.getLogger(__name__)
+
+ROW_KEYS = ("algorithm", "teacher", "episodes", "success_rate", "median_signals_to_learn",
+            "median_teaching_time_s", "median_execution_error_mm")
+
+
+# --------------------------------------------------------------------------------------
+# Configuration and the seeded grid
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """One evaluation grid (validated; every field is a CLI option).
+
+    Parameters
+    ----------
+    algorithms, teachers : tuple of str
+        Registered names (:data:`bayesteach.baselines.ALGORITHMS`,
+        :data:`bayesteach.teaching.TEACHERS`).
+    episodes : int
+        Episodes per (algorithm, teacher).
+    seed : int
+        Root of every random draw.
+    noisy_epsilon, noisy_mu : float
+        The noisy teacher's mistake and silence probabilities (``NoisyParams``).
+    delay_median_s : float
+        Every teacher's median reaction delay (``ButtonParams.delay_median_s``).
+    max_teaching_s : float
+        A session ends here if the teacher is not satisfied.
+    """
+
+    algorithms: tuple[str, ...] = ("bayes", "counting", "append", "qlearning", "tamer")
+    teachers: tuple[str, ...] = ("shaping", "final-only", "noisy")
+    episodes: int = 100
+    seed: int = 2026
+    noisy_epsilon: float = 0.1
+    noisy_mu: float = 0.0
+    delay_median_s: float = 0.35
+    max_teaching_s: float = 900.0
+
+    def __post_init__(self) -> None:
+        from .baselines import ALGORITHMS
+        from .teaching import TEACHERS
+
+        for name in self.algorithms:
+            ALGORITHMS[name]          # KeyError listing the valid names
+        for name in self.teachers:
+            TEACHERS[name]
+        if not self.algorithms or not self.teachers:
+            raise ValueError("algorithms and teachers must not be empty")
+        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) \
+                or self.episodes < 1:
+            raise ValueError(f"episodes must be an int >= 1, got {self.episodes!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an int >= 0, got {self.seed!r}")
+        if not (self.max_teaching_s > 0 and math.isfinite(self.max_teaching_s)):
+            raise ValueError(f"max_teaching_s must be > 0, got {self.max_teaching_s!r}")
+        self.teacher_params("noisy")   # validates epsilon, mu, delay (naming the bad one)
+
+    def teacher_params(self, teacher: str) -> Any:
+        """The teacher's parameters with this grid's error model."""
+        from .teaching.teachers import FinalOnlyParams, NoisyParams, ShapingParams
+
+        if teacher == "noisy":
+            return NoisyParams(shaping=ShapingParams(delay_median_s=self.delay_median_s),
+                               epsilon=self.noisy_epsilon, mu=self.noisy_mu)
+        if teacher == "final-only":
+            return FinalOnlyParams(delay_median_s=self.delay_median_s)
+        if teacher == "shaping":
+            return ShapingParams(delay_median_s=self.delay_median_s)
+        return None
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _child(seed: int, *key: int) -> np.random.SeedSequence:
+    """``SeedSequence(seed).spawn(...)[key[0]].spawn(...)[key[1]]...``, without state."""
+    return np.random.SeedSequence(seed, spawn_key=tuple(key))
+
+
+def episode_setup(seed: int, episode: int, world_params: Any = None) -> tuple[Any, Any, int]:
+    """Episode ``episode``'s ``(task, start layout, robot seed)`` (module docstring).
+
+    The same for every algorithm and teacher: the grid is paired.
+    """
+    from .teaching.teachers import Task
+    from .world.physics import WorldParams, initial
+
+    wp = world_params if world_params is not None else WorldParams()
+    rng = np.random.default_rng(_child(seed, episode, 0))
+    mov = int(rng.integers(0, 4))
+    wrt = int(rng.choice([w for w in (1, 2, 3) if w != mov]))
+    task = Task(mov, wrt, float(rng.uniform(150.0, 900.0)))
+    layout = initial(wp, np.random.default_rng(_child(seed, episode, 1)))
+    robot_seed = int(_child(seed, episode, 3).generate_state(1)[0])
+    return task, layout, robot_seed
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode of the grid (picklable: it crosses process boundaries)."""
+
+    algorithm: str
+    teacher: str
+    episode: int
+    config: EvalConfig
+    params: Any = None            # the algorithm's parameters (None: its defaults)
+
+
+def jobs_for(cfg: EvalConfig, params: dict[str, Any] | None = None) -> list[Job]:
+    """Every episode of the grid, algorithm-major."""
+    params = params or {}
+    return [Job(a, t, e, cfg, params.get(a)) for a in cfg.algorithms for t in cfg.teachers
+            for e in range(cfg.episodes)]
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one episode; its JSON record (``EpisodeResult.to_json`` plus ``episode``)."""
+    from .baselines import ALGORITHMS
+    from .teaching import TEACHERS
+
+    cfg = job.config
+    task, layout, robot_seed = episode_setup(cfg.seed, job.episode)
+    teacher = TEACHERS[job.teacher](task, np.random.default_rng(_child(cfg.seed, job.episode, 2)),
+                                    params=cfg.teacher_params(job.teacher))
+    res = ALGORITHMS[job.algorithm].run(teacher, task, robot_seed, world=layout,
+                                        params=job.params, max_teaching_s=cfg.max_teaching_s)
+    return {"episode": job.episode, **res.to_json()}
+
+
+# --------------------------------------------------------------------------------------
+# Running the grid: processes or Ray
+# --------------------------------------------------------------------------------------
+
+
+def _progress(total: int, enabled: bool):
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(TextColumn("[bold]evaluate"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
+                    TextColumn("{task.description}"), disable=not enabled,
+                    console=None, transient=False)
+
+
+def run_grid(jobs: Sequence[Job], *, workers: int = 1, backend: str = "local",
+             address: str | None = None, progress: bool = False,
+             on_result: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Run every job; the records in the order of ``jobs`` (independent of the backend).
+
+    Parameters
+    ----------
+    jobs : sequence of Job
+    workers : int
+        Processes (``local``; 1: in this process) or CPUs for a local Ray (``ray``).
+    backend : {"local", "ray"}
+    address : str, optional
+        Ray cluster address (``ray.init(address)``); None starts a local Ray.
+    progress : bool
+        Show a progress bar on the terminal (stderr).
+    on_result : callable, optional
+        Called with every record as it arrives (any order).
+    """
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    if address is not None and backend != "ray":
+        raise ValueError("address applies to backend 'ray' only")
+    out: list[dict[str, Any] | None] = [None] * len(jobs)
+    with _progress(len(jobs), progress) as bar:
+        task = bar.add_task("", total=len(jobs))
+
+        def done(i: int, rec: dict[str, Any]) -> None:
+            out[i] = rec
+            bar.update(task, advance=1, description=f"{rec['algorithm']}/{rec['teacher']}")
+            if on_result is not None:
+                on_result(rec)
+
+        if backend == "ray":
+            _run_ray(jobs, workers, address, done)
+        elif workers == 1:
+            for i, job in enumerate(jobs):
+                done(i, run_job(job))
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+                for fut in as_completed(futures):
+                    done(futures[fut], fut.result())
+    return [r for r in out if r is not None]
+
+
+def _run_ray(jobs: Sequence[Job], workers: int, address: str | None,
+             done: Callable[[int, dict[str, Any]], None]) -> None:
+    try:
+        import ray
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise RuntimeError("backend 'ray' needs Ray: pip install 'bayesteach[ray]'") from exc
+    started = not ray.is_initialized()
+    if started:
+        if address is None:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                     configure_logging=False)
+        else:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+    try:
+        remote = ray.remote(num_cpus=1)(run_job)
+        refs = {remote.remote(job): i for i, job in enumerate(jobs)}
+        pending = list(refs)
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                done(refs[ref], ray.get(ref))
+    finally:
+        if started:
+            ray.shutdown()
+
+
+# --------------------------------------------------------------------------------------
+# Summaries
+# --------------------------------------------------------------------------------------
+
+
+def _median(values: Iterable[float]) -> float | None:
+    a = np.asarray(list(values), dtype=float)
+    return None if a.size == 0 else float(np.median(a))
+
+
+def _quantile(values: Iterable[float], q: float) -> float | None:
+    """The inverted-CDF quantile: the smallest observed ``x`` with ``F(x) >= q``.
+
+    An observed value, so with never-learned episodes as ``inf`` the median is ``inf``
+    exactly when more than half of them never learned (p90: more than a tenth).
+    """
+    a = np.asarray(list(values), dtype=float)
+    return None if a.size == 0 else float(np.quantile(a, q, method="inverted_cdf"))
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else x
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a proportion ``k / n``."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def summarise(records: Sequence[dict[str, Any]], algorithms: Sequence[str] | None = None,
+              teachers: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """One row per (algorithm, teacher) (module docstring), in the given order."""
+    algorithms = list(algorithms or dict.fromkeys(r["algorithm"] for r in records))
+    teachers = list(teachers or dict.fromkeys(r["teacher"] for r in records))
+    rows = []
+    for a in algorithms:
+        for t in teachers:
+            rs = [r for r in records if r["algorithm"] == a and r["teacher"] == t]
+            n = len(rs)
+            if n == 0:
+                continue
+            stl = [math.inf if r["signals_to_learn"] is None else r["signals_to_learn"]
+                   for r in rs]
+            errs = [r["execution_error_mm"] for r in rs if r["execution_error_mm"] is not None]
+            k = sum(r["success"] for r in rs)
+            rows.append({
+                "algorithm": a, "teacher": t, "episodes": n,
+                "success_rate": k / n,
+                "success_ci95": list(wilson(k, n)),
+                "correct_rate": sum(r["correct"] for r in rs) / n,
+                "completion_rate": sum(r["completed"] for r in rs) / n,
+                "median_signals_to_learn": _finite_or_none(_quantile(stl, 0.5)),
+                "p90_signals_to_learn": _finite_or_none(_quantile(stl, 0.9)),
+                "learned_rate": sum(math.isfinite(s) for s in stl) / n,
+                "median_signals": _median(r["signals"] for r in rs),
+                "median_teaching_time_s": _median(r["teaching_time_s"] for r in rs),
+                "median_execution_error_mm": _median(errs),
+                "executable_rate": len(errs) / n,
+                "give_up_rate": sum(r["gave_up"] for r in rs) / n,
+                "mistakes": float(np.mean([r["mistakes"] for r in rs])),
+                "policy": bool(rs[0]["policy"]),
+            })
+    return rows
+
+
+def learning_curves(records: Sequence[dict[str, Any]], algorithm: str, teacher: str,
+                    max_signals: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(right, learned)``, each ``(max_signals + 1,)``: after ``n`` presses, the fraction of
+    episodes whose answer (Mov, WRT) is right, and whose answer is right for good
+    (signals to learn ``<= n``). An episode that ended with fewer presses keeps its last
+    answer; ``n = 0`` is 0 (nothing taught yet)."""
+    rs = [r for r in records if r["algorithm"] == algorithm and r["teacher"] == teacher]
+    right = np.zeros(max_signals + 1)
+    learned = np.zeros(max_signals + 1)
+    if not rs:
+        return right, learned
+    for r in rs:
+        flags = r["correct_after"]
+        stl = r["signals_to_learn"]
+        for n in range(1, max_signals + 1):
+            if flags:
+                right[n] += flags[min(n, len(flags)) - 1]
+            learned[n] += stl is not None and stl <= n
+    return right / len(rs), learned / len(rs)
+
+
+# --------------------------------------------------------------------------------------
+# Report
+# --------------------------------------------------------------------------------------
+
+_COLORS = {"bayes": "#d62728", "counting": "#1f77b4", "append": "#2ca02c",
+           "qlearning": "#9467bd", "tamer": "#ff7f0e"}
+
+
+def plot_curves(records: Sequence[dict[str, Any]], algorithms: Sequence[str],
+                teachers: Sequence[str], max_signals: int = 40):
+    """The learning curves figure (a matplotlib ``Figure``, Agg): a column per teacher."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.6 * len(teachers), 7.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, len(teachers), sharex=True, sharey=True, squeeze=False)
+    x = np.arange(max_signals + 1)
+    for c, t in enumerate(teachers):
+        for a in algorithms:
+            right, learned = learning_curves(records, a, t, max_signals)
+            style = dict(color=_COLORS.get(a), lw=2.4 if a == "bayes" else 1.7, label=a)
+            axes[0, c].plot(x, right, **style)
+            axes[1, c].plot(x, learned, **style)
+        axes[0, c].set_title(f"teacher: {t}", fontsize=13)
+        axes[1, c].set_xlabel("signals (presses)", fontsize=11)
+        for r in range(2):
+            ax = axes[r, c]
+            ax.set_ylim(-0.02, 1.02)
+            ax.set_xlim(0, max_signals)
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=10)
+    axes[0, 0].set_ylabel("fraction with (Mov, WRT) right\nafter n signals", fontsize=11)
+    axes[1, 0].set_ylabel("fraction learned for good\n(signals to learn ≤ n)", fontsize=11)
+    axes[0, -1].legend(loc="lower right", fontsize=10, framealpha=0.9)
+    n = len({r["episode"] for r in records})
+    fig.suptitle(f"Learning curves ({n} paired episodes per cell)", fontsize=14)
+    return fig
+
+
+def _fmt(v: Any, kind: str = "") -> str:
+    if v is None:
+        return "∞" if kind == "signals" else "—"
+    if kind == "pct":
+        return f"{100 * v:.0f} %"
+    if kind == "ci":
+        return f"{100 * v[0]:.0f}-{100 * v[1]:.0f}"
+    if kind == "signals":
+        return f"{v:g}"
+    return f"{v:.0f}"
+
+
+def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
+    head = ("| algorithm | teacher | episodes | success | 95 % CI | (Mov, WRT) right | "
+            "completed | median signals to learn | p90 | median signals | "
+            "median teaching time (s) | median execution error (mm) | executable | "
+            "teacher gave up | mistaken presses |")
+    sep = "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"
+    lines = [head, sep]
+    for r in rows:
+        lines.append("| " + " | ".join([
+            r["algorithm"], r["teacher"], str(r["episodes"]),
+            _fmt(r["success_rate"], "pct"), _fmt(r["success_ci95"], "ci"),
+            _fmt(r["correct_rate"], "pct"), _fmt(r["completion_rate"], "pct"),
+            _fmt(r["median_signals_to_learn"], "signals"),
+            _fmt(r["p90_signals_to_learn"], "signals"),
+            _fmt(r["median_signals"], "signals"),
+            _fmt(r["median_teaching_time_s"]), _fmt(r["median_execution_error_mm"]),
+            _fmt(r["executable_rate"], "pct"), _fmt(r["give_up_rate"], "pct"),
+            f"{r['mistakes']:.1f}",
+        ]) + " |")
+    return "\n".join(lines)
+
+
+def _tuning_section(tuning: dict[str, Any] | None) -> str:
+    if not tuning:
+        return ("## Tuning\n\nNo tuning record was given (`--tuning FILE`, written by "
+                "`python -m bayesteach.baselines.tuning`).\n")
+    out = ["## Tuning", "",
+           f"Each baseline's key parameters were chosen by a small grid, "
+           f"{tuning['episodes']} episodes per setting with the `{tuning['teacher']}` "
+           f"teacher, seed {tuning['seed']} (not the evaluation seed; other tasks and "
+           f"layouts), criterion: success rate, ties broken by the median signals to learn "
+           f"then teaching time. Command: `{tuning.get('command', '')}`.", ""]
+    for algo, res in tuning["algorithms"].items():
+        grid, fixed, chosen = res["grid"], res["fixed"], res["chosen"]
+        keys = list(grid)
+        g = ", ".join(f"`{k}` ∈ {grid[k]}" for k in keys)
+        f = ", ".join(f"`{k}` = {v}" for k, v in fixed.items()) or "—"
+        c = ", ".join(f"`{k}` = {chosen[k]!r}" for k in keys)
+        out.append(f"### {algo}\n")
+        out.append(f"Grid: {g}; fixed: {f}. **Chosen: {c}**.")
+        out.append("")
+        out.append("| " + " | ".join(keys) + " | success | median signals to learn | "
+                   "median teaching time (s) |")
+        out.append("|" + "|".join(["---"] * (len(keys) + 3)) + "|")
+        for row in res["results"]:
+            out.append("| " + " | ".join(str(row["params"][k]) for k in keys) + " | "
+                       f"{row['successes']}/{row['episodes']} | "
+                       f"{_fmt(row['median_signals_to_learn'], 'signals')} | "
+                       f"{_fmt(row['median_teaching_time_s'])} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def _git_commit() -> str | None:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True, timeout=5).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def write_report(result: dict[str, Any], path: Path, *, figure_dir: Path | None = None,
+                 tuning: dict[str, Any] | None = None) -> list[Path]:
+    """Write ``EVALUATION.md`` (and ``docs/eval_curves.png`` next to it); the files written."""
+    path = Path(path)
+    figure_dir = figure_dir if figure_dir is not None else path.parent / "docs"
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    cfg = result["config"]
+    records, rows = result["episodes"], result["rows"]
+    fig = plot_curves(records, cfg["algorithms"], cfg["teachers"])
+    png = figure_dir / "eval_curves.png"
+    fig.savefig(png, dpi=110)
+    rel = png.relative_to(path.parent) if png.is_relative_to(path.parent) else png
+    meta = result.get("meta", {})
+    text = f"""# Evaluation: the Bayesian learner and four baselines
+
+Generated by `bayesteach evaluate` (`src/bayesteach/evaluation.py`); regenerate with
+
+```
+{result.get("command", "")}
+```
+
+{cfg["episodes"]} paired episodes per cell: episode *e* has the same task (Mov ∈ 0..3, WRT ≠
+Mov, separation 150-900 mm, uniform), start layout and teacher random stream for every
+algorithm and teacher, from `SeedSequence({cfg["seed"]})`. Teachers: the simulated ones of
+`bayesteach.teaching.teachers` with their defaults (patience 900 s, satisfied after two final
+presses, reaction delay median {cfg["delay_median_s"]} s); `noisy` has epsilon =
+{cfg["noisy_epsilon"]} (mistaken presses) and mu = {cfg["noisy_mu"]} (silence). Commit
+{meta.get("commit") or "?"}, {meta.get("episodes_run", len(records))} episodes in
+{meta.get("wall_s", 0) / 60:.0f} min on {meta.get("workers", "?")} worker(s)
+({meta.get("backend", "local")}), Python {meta.get("python", "?")}.
+
+## Results
+
+{markdown_table(rows)}
+
+**Definitions.** *Success*: the learned (Mov, WRT) is right after the last press (at least
+one press: a default guess with no press does not count) and, for the policy learners
+(`qlearning`, `tamer`), their greedy policy run for 60 s from the start layout ends holding
+Mov (nothing, for Mov = 0) within 50 mm of the target separation from WRT. *(Mov, WRT)
+right*: the first half only. *Completed*: the robot ends holding Mov within 50 mm of the
+target separation, after executing the learned task from the start layout (`Capture(Mov)`
+then `Carry(WRT, d)`, or `Approach(WRT, d)` for Mov = 0; 120 s at most) or running the
+greedy policy (60 s); for the non-policy learners the learned (Mov, WRT) must be right too.
+*Signals to learn*: the first press after which the answer (Mov, WRT) is right after every
+later press; an episode that never learns counts as infinitely many, so a median or p90 is
+∞ when more than half (a tenth) of the episodes never learn. *Teaching time*: until the
+teacher is satisfied or gives up (900 s). *Execution error*: |dist(Mov, WRT) − d| of the
+true task at the end of the execution, median over the episodes that could be executed
+(*executable*: the Bayesian learner has no distance until it believes a final press came).
+*Teacher gave up*: the 900 s ran out. *Mistaken presses*: mean per episode (noisy teacher).
+95 % CI: Wilson interval of the success rate.
+
+## Learning curves
+
+![learning curves]({rel})
+
+Top: fraction of the episodes whose answer (Mov, WRT) is right after *n* presses (an episode
+that ended earlier keeps its last answer). Bottom: fraction that have learned for good by
+*n* presses (signals to learn ≤ n; the median signals to learn is where a curve crosses 0.5).
+
+## The learners
+
+- `bayes`: the paper's learner (`teaching.simulate`, collapsed engine, VI.J action selection).
+- `counting` ([13]-[15]): counts what the robot was doing at each press (held ball, faced
+  ball, ball approached since the last press, the executing primitive's ball) as votes; the
+  task is the argmax; explores with random primitives or primitives drawn proportionally to
+  how often each was rewarded (`baselines/counting.py`).
+- `append` ([9]-[12]): each press appends the executing primitive; the task is read from the
+  sequence (last held / captured ball, last `toward` target, separation at the last press);
+  explores with random primitives or the current reading (`baselines/append.py`).
+- `qlearning` ([16]): tabular Q-learning over a discretised room, the press as reward +1 for
+  the executing decision, epsilon-greedy (`baselines/qlearning.py`).
+- `tamer` (Knox & Stone): a tabular model H(s, a) of the human reward, credit spread
+  uniformly over a 0.2-0.8 s delay window, greedy with a little exploration
+  (`baselines/tamer.py`).
+
+All baselines act through the same controller primitives (`face j`, `capture j`,
+`release`, `toward j, s` with s = 150, 200, ..., 900 mm; `baselines/primitives.py`) and the
+same runner as the Bayesian robot's `TeachingLoop` (re-plan on each press, 3 s after the
+plan is done, or on a failed / 30 s timed-out goal).
+
+{_tuning_section(tuning)}
+"""
+    path.write_text(text, encoding="utf-8")
+    return [path, png]
+
+
+# --------------------------------------------------------------------------------------
+# The command
+# --------------------------------------------------------------------------------------
+
+
+def _names(text: str, registry: Any, what: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    bad = [n for n in names if n not in registry]
+    if bad or not names:
+        valid = ", ".join(registry)
+        raise ValueError(f"unknown {what} {', '.join(map(repr, bad)) or '(none)'}; "
+                         f"valid: {valid}")
+    return names
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``evaluate`` to the ``bayesteach`` subcommands (``cli._EXTRA_COMMANDS``)."""
+    p = subparsers.add_parser(
+        "evaluate", help="every learner under every teacher, paired seeded episodes",
+        description="Run the Bayesian learner and the baselines (counting, append, "
+                    "qlearning, tamer) under the simulated teachers on the same seeded "
+                    "tasks and layouts; summary rows as JSON, a Markdown report.")
+    p.add_argument("--algorithms", default="bayes,counting,append,qlearning,tamer",
+                   help="comma-separated (default: all)")
+    p.add_argument("--teachers", default="shaping,final-only,noisy",
+                   help="comma-separated (default: all)")
+    p.add_argument("--episodes", type=int, default=100, help="per cell (default: 100)")
+    p.add_argument("--seed", type=int, default=2026, help="root seed (default: 2026)")
+    p.add_argument("--workers", type=int, default=1, help="processes (default: 1)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
+    p.add_argument("--json", dest="json_path", metavar="FILE",
+                   help="write the rows and every episode as JSON")
+    p.add_argument("--report", metavar="FILE", help="write a Markdown report (EVALUATION.md)")
+    p.add_argument("--tuning", metavar="FILE", help="tuning record to include in the report")
+    p.add_argument("--from-json", metavar="FILE",
+                   help="do not run: rebuild the report from an earlier --json file")
+    p.add_argument("--noisy-epsilon", type=float, default=0.1,
+                   help="noisy teacher: probability a press is a mistake (default: 0.1)")
+    p.add_argument("--noisy-mu", type=float, default=0.0,
+                   help="noisy teacher: probability a reward is withheld (default: 0.0)")
+    p.add_argument("--delay-median", type=float, default=0.35,
+                   help="every teacher's median reaction delay, s (default: 0.35)")
+    p.add_argument("--max-teaching", type=float, default=900.0,
+                   help="session limit, simulated s (default: 900)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_evaluate)
+    return p
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .baselines import ALGORITHMS
+    from .teaching import TEACHERS
+
+    tuning = json.loads(Path(args.tuning).read_text()) if args.tuning else None
+    if args.from_json:
+        result = json.loads(Path(args.from_json).read_text())
+    else:
+        cfg = EvalConfig(algorithms=_names(args.algorithms, ALGORITHMS, "algorithm"),
+                         teachers=_names(args.teachers, TEACHERS, "teacher"),
+                         episodes=args.episodes, seed=args.seed,
+                         noisy_epsilon=args.noisy_epsilon, noisy_mu=args.noisy_mu,
+                         delay_median_s=args.delay_median, max_teaching_s=args.max_teaching)
+        argv = ["bayesteach", "evaluate", *sys.argv[2:]] if sys.argv[1:2] == ["evaluate"] \
+            else ["bayesteach", "evaluate"]
+        result = main_evaluate(cfg, workers=args.workers, backend=args.backend,
+                               address=args.address, progress=not args.quiet,
+                               command=shlex.join(argv))
+    if args.json_path:
+        Path(args.json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json_path).write_text(json.dumps(result, indent=1) + "\n")
+    if args.report:
+        write_report(result, Path(args.report), tuning=tuning)
+    print(markdown_table(result["rows"]))
+    return 0
+
+
+def main_evaluate(cfg: EvalConfig, *, workers: int = 1, backend: str = "local",
+                  address: str | None = None, progress: bool = False,
+                  command: str = "", params: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run the grid; ``{"config", "command", "meta", "rows", "episodes"}`` (JSON-ready)."""
+    t0 = time.perf_counter()
+    jobs = jobs_for(cfg, params)
+    records = run_grid(jobs, workers=workers, backend=backend, address=address,
+                       progress=progress)
+    rows = summarise(records, cfg.algorithms, cfg.teachers)
+    meta = {"commit": _git_commit(), "python": platform.python_version(),
+            "workers": workers, "backend": backend, "episodes_run": len(records),
+            "wall_s": time.perf_counter() - t0}
+    return {"config": cfg.to_json(), "command": command, "meta": meta, "rows": rows,
+            "episodes": records}
+
