@@ -81,11 +81,11 @@ class AppendLearner:
         self.n_balls = world_params.n_balls
         self.prims = primitive_set(self.n_balls)
         self.sequence: list[tuple[Primitive | None, Snapshot]] = []
-        self._current: Primitive | None = None
+        self.current: Primitive | None = None   # the primitive being executed (plan sets it)
 
     def start(self, snapshot: Snapshot) -> None:
         self.sequence = []
-        self._current = None
+        self.current = None
 
     def plan(self, t: float, snapshot: Snapshot, rng: np.random.Generator) -> tuple[Goal, ...]:
         h = snapshot.held
@@ -100,11 +100,11 @@ class AppendLearner:
                 prim = Primitive(TOWARD, lt.wrt, lt.distance_mm)
         if prim is None:
             prim = self.prims[random_primitive(self.prims, h, rng)]
-        self._current = prim
+        self.current = prim
         return prim.goals(h)
 
     def reward(self, t: float, snapshot: Snapshot) -> None:
-        self.sequence.append((self._current, snapshot))
+        self.sequence.append((self.current, snapshot))
 
     def learned(self) -> LearnedTask:
         if not self.sequence:

@@ -118,6 +118,7 @@ class CountingLearner:
         self.n_balls = b
         self.prims = primitive_set(b)
         self._masks = {h: valid_mask(self.prims, h) for h in range(b + 1)}
+        self._index = {p: i for i, p in enumerate(self.prims)}
         self.reset()
 
     def reset(self) -> None:
@@ -127,8 +128,7 @@ class CountingLearner:
         self.prim_counts = np.zeros((b + 1, len(self.prims)))  # n[H, a]
         self.press_snaps: list[Snapshot] = []
         self._prev: Snapshot | None = None
-        self._current: Primitive | None = None
-        self._current_index = -1
+        self.current: Primitive | None = None   # the primitive being executed (plan sets it)
 
     # -- the learner protocol -------------------------------------------------------------
     def start(self, snapshot: Snapshot) -> None:
@@ -142,7 +142,7 @@ class CountingLearner:
         else:
             w = np.where(self._masks[h], self.prim_counts[h] + p.pseudo_count, 0.0)
             a = int(rng.choice(len(w), p=w / w.sum()))
-        self._current, self._current_index = self.prims[a], a
+        self.current = self.prims[a]
         return self.prims[a].goals(h)
 
     def reward(self, t: float, snapshot: Snapshot) -> None:
@@ -157,8 +157,9 @@ class CountingLearner:
             self.mov_votes[h] += p.held_weight
             for j in about:
                 self.wrt_votes[h, j] += 1.0 / len(about)
-        if self._current_index >= 0:
-            self.prim_counts[h, self._current_index] += 1.0
+        a = self._index.get(self.current)
+        if a is not None:
+            self.prim_counts[h, a] += 1.0
         self.press_snaps.append(snapshot)
         self._prev = snapshot
 
@@ -178,7 +179,7 @@ class CountingLearner:
             j = int(np.argmax(change))
             if change[j] >= p.min_change_mm:
                 out.append(j)
-        cur = self._current
+        cur = self.current
         if cur is not None and cur.kind != RELEASE and cur.ball != h:
             out.append(cur.ball)
         return out

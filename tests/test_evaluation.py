@@ -1,0 +1,202 @@
+"""``bayesteach evaluate``: the paired grid, backends, summaries, report, command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+import pytest
+
+from bayesteach.evaluation import (
+    ROW_KEYS,
+    EvalConfig,
+    episode_setup,
+    jobs_for,
+    learning_curves,
+    register,
+    run_grid,
+    summarise,
+    wilson,
+    write_report,
+)
+
+# tiny sessions: a 40 s limit keeps every episode well under a second
+TINY = dict(episodes=2, seed=5, max_teaching_s=40.0)
+
+
+def _strip(records):
+    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in records]
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="bayesteach")
+    register(p.add_subparsers(dest="command"))
+    return p
+
+
+def test_episodes_are_paired_across_algorithms_and_teachers():
+    cfg = EvalConfig(algorithms=("bayes", "counting", "qlearning"),
+                     teachers=("shaping", "final-only"), **TINY)
+    records = run_grid(jobs_for(cfg))
+    assert len(records) == 3 * 2 * 2
+    for e in range(2):
+        task, layout, _ = episode_setup(5, e)
+        same = [r for r in records if r["episode"] == e]
+        assert len(same) == 6
+        assert all(r["task"] == {"mov": task.mov, "wrt": task.wrt,
+                                 "distance_mm": task.distance_mm} for r in same)
+    # different episodes get different tasks; the setup is a pure function of (seed, e)
+    t0, l0, s0 = episode_setup(5, 0)
+    t1, l1, s1 = episode_setup(5, 1)
+    assert (t0, s0) != (t1, s1) and not np.array_equal(l0.balls, l1.balls)
+    t0b, l0b, s0b = episode_setup(5, 0)
+    assert t0 == t0b and s0 == s0b and np.array_equal(l0.balls, l0b.balls)
+
+
+def test_tasks_follow_the_stated_distribution():
+    tasks = [episode_setup(11, e)[0] for e in range(400)]
+    movs = np.array([t.mov for t in tasks])
+    assert set(movs) == {0, 1, 2, 3}
+    assert all(t.wrt != t.mov and 1 <= t.wrt <= 3 for t in tasks)
+    d = np.array([t.distance_mm for t in tasks])
+    assert d.min() >= 150 and d.max() <= 900
+    assert np.mean(movs == 0) == pytest.approx(0.25, abs=0.07)
+
+
+def test_parallel_equals_serial():
+    cfg = EvalConfig(algorithms=("counting", "tamer"), teachers=("noisy",), **TINY)
+    jobs = jobs_for(cfg)
+    serial = run_grid(jobs, workers=1)
+    parallel = run_grid(jobs, workers=2)
+    assert _strip(serial) == _strip(parallel)
+    assert [(r["algorithm"], r["episode"]) for r in serial] == \
+        [(j.algorithm, j.episode) for j in jobs]
+
+
+def test_ray_backend_matches_local():
+    pytest.importorskip("ray", reason="Ray is not installed (pip install 'bayesteach[ray]'); "
+                                      "only the Ray backend is untested")
+    cfg = EvalConfig(algorithms=("append",), teachers=("shaping",), episodes=2, seed=5,
+                     max_teaching_s=20.0)
+    jobs = jobs_for(cfg)
+    assert _strip(run_grid(jobs, workers=2, backend="ray")) == _strip(run_grid(jobs))
+
+
+def test_summary_rows_have_the_documented_keys_and_values():
+    recs = []
+    for e, (stl, success, err) in enumerate([(3, True, 10.0), (None, False, None),
+                                             (5, True, 30.0), (7, True, 20.0)]):
+        recs.append({"algorithm": "counting", "teacher": "shaping", "episode": e,
+                     "signals_to_learn": stl, "success": success, "correct": success,
+                     "completed": success, "signals": 10 + e, "teaching_time_s": 100.0 * e,
+                     "execution_error_mm": err, "gave_up": not success, "mistakes": e,
+                     "policy": False, "correct_after": [success]})
+    (row,) = summarise(recs)
+    for key in ROW_KEYS:
+        assert key in row
+    assert row["episodes"] == 4 and row["success_rate"] == 0.75
+    # signals to learn 3, 5, 7, inf: the median (inverted CDF) is 5, the p90 inf
+    assert row["median_signals_to_learn"] == 5 and row["p90_signals_to_learn"] is None
+    assert row["median_execution_error_mm"] == 20.0 and row["executable_rate"] == 0.75
+    assert row["median_teaching_time_s"] == 150.0 and row["give_up_rate"] == 0.25
+    assert row["mistakes"] == 1.5
+    lo, hi = row["success_ci95"]
+    assert lo < 0.75 < hi
+    # more than half never learn: the median is "infinite" (null)
+    for r in recs[:3]:
+        r["signals_to_learn"] = None
+    assert summarise(recs)[0]["median_signals_to_learn"] is None
+
+
+def test_wilson_interval():
+    lo, hi = wilson(50, 100)
+    assert lo == pytest.approx(0.4038, abs=1e-3) and hi == pytest.approx(0.5962, abs=1e-3)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+
+
+def test_learning_curves_carry_the_last_answer_forward():
+    recs = [{"algorithm": "a", "teacher": "t", "correct_after": [False, True],
+             "signals_to_learn": 2},
+            {"algorithm": "a", "teacher": "t", "correct_after": [True, True, False, True],
+             "signals_to_learn": 4},
+            {"algorithm": "a", "teacher": "t", "correct_after": [], "signals_to_learn": None}]
+    right, learned = learning_curves(recs, "a", "t", 5)
+    assert right.tolist() == pytest.approx([0, 1 / 3, 2 / 3, 1 / 3, 2 / 3, 2 / 3])
+    assert learned.tolist() == pytest.approx([0, 0, 1 / 3, 1 / 3, 2 / 3, 2 / 3])
+
+
+def test_command_writes_json_and_report(tmp_path):
+    out, report = tmp_path / "eval.json", tmp_path / "EVALUATION.md"
+    args = _parser().parse_args([
+        "evaluate", "--algorithms", "bayes,append", "--teachers", "final-only,noisy",
+        "--episodes", "2", "--seed", "3", "--max-teaching", "30", "--workers", "2",
+        "--noisy-epsilon", "0.5", "--noisy-mu", "0.2", "--json", str(out),
+        "--report", str(report), "--quiet"])
+    assert args.func(args) == 0
+    data = json.loads(out.read_text())
+    assert data["config"]["noisy_epsilon"] == 0.5 and data["config"]["noisy_mu"] == 0.2
+    assert [(r["algorithm"], r["teacher"]) for r in data["rows"]] == [
+        ("bayes", "final-only"), ("bayes", "noisy"), ("append", "final-only"),
+        ("append", "noisy")]
+    for row in data["rows"]:
+        assert set(ROW_KEYS) <= set(row) and row["episodes"] == 2
+    assert len(data["episodes"]) == 8
+    text = report.read_text()
+    assert "| bayes | final-only | 2 |" in text and "docs/eval_curves.png" in text
+    assert (tmp_path / "docs" / "eval_curves.png").stat().st_size > 10_000
+    # the report can be rebuilt from the JSON without running anything
+    report.unlink()
+    args = _parser().parse_args(["evaluate", "--from-json", str(out), "--report", str(report)])
+    assert args.func(args) == 0 and "| append | noisy | 2 |" in report.read_text()
+
+
+def test_bad_algorithm_names_list_the_valid_ones():
+    args = _parser().parse_args(["evaluate", "--algorithms", "bayes,sarsa", "--quiet"])
+    with pytest.raises(ValueError, match=r"unknown algorithm 'sarsa'; valid: bayes, counting, "
+                                         r"append, qlearning, tamer"):
+        args.func(args)
+    args = _parser().parse_args(["evaluate", "--teachers", "strict", "--quiet"])
+    with pytest.raises(ValueError, match="valid: shaping, final-only, noisy"):
+        args.func(args)
+    with pytest.raises(KeyError, match="valid: append, bayes"):
+        EvalConfig(algorithms=("nope",))
+
+
+def test_teacher_error_model_is_validated_by_name():
+    with pytest.raises(ValueError, match="NoisyParams.epsilon"):
+        EvalConfig(noisy_epsilon=1.5)
+    with pytest.raises(ValueError, match="NoisyParams.mu"):
+        EvalConfig(noisy_mu=-0.1)
+    with pytest.raises(ValueError, match="episodes"):
+        EvalConfig(episodes=0)
+    cfg = EvalConfig(noisy_epsilon=0.2, noisy_mu=0.3, delay_median_s=0.5)
+    p = cfg.teacher_params("noisy")
+    assert (p.epsilon, p.mu, p.shaping.delay_median_s) == (0.2, 0.3, 0.5)
+    assert cfg.teacher_params("final-only").delay_median_s == 0.5
+
+
+def test_report_from_records(tmp_path):
+    recs = [{"algorithm": a, "teacher": "shaping", "episode": e, "signals_to_learn": 2,
+             "success": True, "correct": True, "completed": True, "signals": 4,
+             "teaching_time_s": 50.0, "execution_error_mm": 5.0, "gave_up": False,
+             "mistakes": 0, "policy": False, "correct_after": [False, True, True, True]}
+            for a in ("bayes", "tamer") for e in range(3)]
+    cfg = EvalConfig(algorithms=("bayes", "tamer"), teachers=("shaping",), episodes=3)
+    result = {"config": cfg.to_json(), "command": "bayesteach evaluate --episodes 3",
+              "meta": {"wall_s": 60.0, "workers": 2}, "rows": summarise(recs),
+              "episodes": recs}
+    tuning = {"episodes": 10, "seed": 99, "teacher": "shaping", "command": "python -m x",
+              "algorithms": {"tamer": {"grid": {"epsilon": [0.1, 0.3]}, "fixed": {"alpha": 0.5},
+                                       "chosen": {"epsilon": 0.1},
+                                       "results": [{"params": {"epsilon": 0.1}, "episodes": 10,
+                                                    "successes": 4,
+                                                    "median_signals_to_learn": None,
+                                                    "median_teaching_time_s": 900.0}]}}}
+    paths = write_report(result, tmp_path / "EVALUATION.md", tuning=tuning)
+    text = paths[0].read_text()
+    assert "bayesteach evaluate --episodes 3" in text
+    assert "| tamer | shaping | 3 | 100 % |" in text
+    assert "**Chosen: `epsilon` = 0.1**" in text and "| 0.1 | 4/10 | ∞ | 900 |" in text
+    assert math.isfinite(result["rows"][0]["median_signals_to_learn"])
