@@ -30,15 +30,20 @@ __all__ = ["CollapsedEngine"]
 
 
 class CollapsedEngine(Engine):
-    """Exact posterior in ``S * (m + 1)`` entries instead of ``S * T**m``."""
+    """Exact posterior in ``S * (m + 1)`` entries instead of ``S * T**m``.
+
+    Only static hypotheses that are still possible keep a row: one ruled out (every entry
+    ``-inf``, e.g. Mov = 0 once the robot holds a ball) stays impossible, so its row is dropped.
+    """
 
     name = "collapsed"
 
     def __init__(self, model: TaskModel, start: Any) -> None:
         super().__init__(model, start)
-        self._s = np.arange(model.static_values.shape[0])
-        self._log_w = model.log_prior().astype(np.float64)[:, None]  # (S, 1): key 0 only
-        self._open = np.empty((16,) + (self._s.size, len(model.type_names)))  # open_k, grows
+        n_s = model.static_values.shape[0]
+        self._live = np.arange(n_s)                                   # statics still possible
+        self._log_w = model.log_prior().astype(np.float64)[:, None]  # (live, 1): key 0 only
+        self._open = np.empty((16, n_s, len(model.type_names)))      # open_k, grows
         self._latest: np.ndarray | None = None
         self._keys = np.arange(1, 17)  # merge keys 1..m, reused across updates
         a = model.absorbing_type
@@ -46,24 +51,31 @@ class CollapsedEngine(Engine):
 
     def _propose(self, step: Any) -> tuple[Any, float]:
         model, a, m = self.model, self.model.absorbing_type, self.n_signals
-        log_w = self._log_w
-        open_f = model.log_open(step, self._s)                      # (S, T)
-        cand = log_w[:, :1] + open_f                                 # (S, T): from key 0
+        log_w, live = self._log_w, self._live
+        open_f = model.log_open(step, live)                          # (live, T)
+        cand = log_w[:, :1] + open_f                                 # (live, T): from key 0
         if a is None:
             new = logsumexp(cand, axis=1)[:, None]
         else:
-            new = np.empty((self._s.size, m + 2))
+            new = np.empty((live.size, m + 2))
             new[:, 0] = np.logaddexp.reduce(cand[:, self._nonabs], axis=1)
             if m:
                 if self._keys.size < m:
                     self._keys = np.arange(1, 2 * m + 1)
-                np.add(log_w[:, 1:], model.log_absorbed(step, self._s[:, None], self._keys[:m]),
+                np.add(log_w[:, 1:], model.log_absorbed(step, live[:, None], self._keys[:m]),
                        out=new[:, 1 : m + 1])
             new[:, m + 1] = cand[:, a]
-        # normalise with one exponential pass over the table
-        top = new.max()
+        row_top = new.max(axis=1)
+        top = row_top.max()
         if not np.isfinite(top):
             raise InconsistentEvidence(m + 1)
+        # a static hypothesis whose every entry is now -inf has probability 0 for good: drop
+        # its row (exact: -inf + any factor stays -inf); the rest of the work shrinks with it
+        keep = row_top > -np.inf
+        new_live = live
+        if not keep.all():
+            new, new_live = new[keep], live[keep]
+        # normalise with one exponential pass over the table
         e = exp_below(new, top)
         total = e.sum()
         lse = top + float(np.log(total))
@@ -72,15 +84,16 @@ class CollapsedEngine(Engine):
         latest = np.exp(cand - lse).sum(axis=0)
         if a is not None:
             latest[a] = e[:, 1:].sum() / total
-        return (new, open_f, latest), lse
+        return (new, new_live, open_f, latest), lse
 
     def _commit(self, proposal: Any) -> None:
-        new, open_f, latest = proposal
+        new, new_live, open_f, latest = proposal
         m = self.n_signals
         if m == self._open.shape[0]:
             self._open = np.concatenate([self._open, np.empty_like(self._open)])
-        self._open[m] = open_f
-        self._log_w, self._latest = new, latest
+        self._open[m].fill(-np.inf)
+        self._open[m][self._live] = open_f
+        self._log_w, self._live, self._latest = new, new_live, latest
 
     def posterior(self) -> _CollapsedPosterior:
         return _CollapsedPosterior(self)
@@ -90,13 +103,15 @@ class _CollapsedPosterior(Posterior):
     def __init__(self, engine: CollapsedEngine) -> None:
         super().__init__(engine.model, engine.n_signals, engine.log_evidence)
         # the engine replaces these arrays on update and only appends to _open: no copies needed
-        self._log_w = engine._log_w
+        self._log_w, self._live = engine._log_w, engine._live  # rows: the live statics
         self._open = engine._open[: engine.n_signals]
         self._latest = engine._latest
         self._nonabs = engine._nonabs
 
     def static_log_probs(self) -> np.ndarray:
-        return logsumexp(self._log_w, axis=1)
+        out = np.full(self.model.static_values.shape[0], -np.inf)
+        out[self._live] = logsumexp(self._log_w, axis=1)
+        return out
 
     def latest_type_probs(self) -> np.ndarray:
         if self._latest is None:
@@ -110,7 +125,10 @@ class _CollapsedPosterior(Posterior):
         if static is None:
             p_key = np.exp(logsumexp(self._log_w, axis=0))
         else:
-            row = self._log_w[static]
+            idx = np.flatnonzero(self._live == static)
+            if idx.size == 0:
+                raise ValueError(f"static hypothesis {static} has probability zero")
+            row = self._log_w[idx[0]]
             p_key = np.exp(row - logsumexp(row))
         return np.cumsum(p_key[1:])
 
@@ -118,7 +136,8 @@ class _CollapsedPosterior(Posterior):
         m, n_k = self.n_signals, self._log_w.shape[1]
         p = np.exp(self._log_w).ravel()
         flat = rng.choice(p.size, size=size, p=p / p.sum())
-        static, key = np.divmod(flat, n_k)
+        row, key = np.divmod(flat, n_k)
+        static = self._live[row]
         types = np.empty((size, m), dtype=np.int8)
         if m:
             # open signals: independent categorical over non-absorbing types, per signal
