@@ -149,7 +149,9 @@
           error: msg.error_mm, learned: msg.learned, t: 0, trail: [], dist: [], done: false,
           lastDistT: -Infinity,
         };
-        if (!msg.states.length || msg.status === "not executable") live.execution.done = true;
+        // nothing to perform (no distance learned yet): no execution to draw
+        live.execution.still = !msg.states.length || msg.status === "not executable";
+        if (live.execution.still) live.execution.done = true;
         chartsDirty = true;
         break;
       case "error":
@@ -558,7 +560,7 @@
     ctx.lineWidth = 1.5 * dpr;
     ctx.strokeRect(T.X(0), T.Y(H), W * T.s, H * T.s);
 
-    const ex = v.execution;
+    const ex = v.execution && !v.execution.still ? v.execution : null;
     const now = ex && ex.current ? ex.current : v.now;
 
     // the target: a dashed circle of radius d around WRT (the learned task while executing,
@@ -772,7 +774,7 @@
     const ctx = canvas.getContext("2d");
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     if (!v) return;
-    const ex = v.execution;
+    const ex = v.execution && !v.execution.still ? v.execution : null;
     const series = [{ dist: v.dist, rewards: v.rewards, title: ex ? "teaching" : null }];
     if (ex) series.push({ dist: ex.dist, rewards: [], title: "execution" });
     let ymax = 1000;
@@ -814,21 +816,6 @@
       }
       x0 += widths[k] + gap;
     });
-    // legend and unit
-    ctx.font = `600 ${12 * dpr}px system-ui, "DejaVu Sans", sans-serif`;
-    ctx.textBaseline = "bottom";
-    ctx.textAlign = "left";
-    ctx.fillStyle = "#5f6670";
-    let lx = canvas.width - 12 * dpr;
-    ctx.textAlign = "right";
-    for (let j = v.n; j >= 1; j--) {
-      const label = `ball ${j}`;
-      ctx.fillStyle = ballColor(j);
-      ctx.fillText(label, lx, top - 4 * dpr);
-      lx -= ctx.measureText(label).width + 16 * dpr;
-      ctx.fillRect(lx + 4 * dpr, top - 11 * dpr, 9 * dpr, 3 * dpr);
-      lx -= 4 * dpr;
-    }
   }
 
   // ---- the posterior bars and the learned task -------------------------------------------
@@ -860,6 +847,14 @@
       });
     };
     make("bars-mov", "mov", Array.from({ length: n + 1 }, (_, k) => k));
+    const legend = $("distance-legend");
+    legend.replaceChildren(...Array.from({ length: n }, (_, k) => {
+      const item = document.createElement("span");
+      item.textContent = `ball ${k + 1}`;
+      item.style.color = ballColor(k + 1);
+      item.style.setProperty("--swatch", ballColor(k + 1));
+      return item;
+    }));
     make("bars-wrt", "wrt", Array.from({ length: n }, (_, k) => k + 1));
   }
 
