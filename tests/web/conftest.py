@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Coroutine, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,10 +32,9 @@ class Server:
         return httpx.get(self.base_url + path, timeout=10)
 
 
-@pytest.fixture(scope="session")
-def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    """``python -m bayesteach.web`` on a free loopback port with a temporary store."""
-    db = tmp_path_factory.mktemp("web") / "sessions.db"
+@contextmanager
+def server_process(db: Path) -> Iterator[tuple[Server, subprocess.Popen]]:
+    """``python -m bayesteach.web`` on a free loopback port; stopped with SIGINT after."""
     port = free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
@@ -56,14 +56,22 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
             pytest.fail("the server did not start within 30 s")
         time.sleep(0.05)
     try:
-        yield Server(base, f"ws://127.0.0.1:{port}/ws", db)
+        yield Server(base, f"ws://127.0.0.1:{port}/ws", db), proc
     finally:
-        proc.send_signal(signal.SIGINT)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
         try:
             proc.wait(15)
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(5)
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """One server with a temporary store for the whole session."""
+    with server_process(tmp_path_factory.mktemp("web") / "sessions.db") as (srv, _):
+        yield srv
 
 
 def run_async(coro: Coroutine[Any, Any, Any], timeout: float = 60.0) -> Any:

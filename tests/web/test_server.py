@@ -6,13 +6,16 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import signal
 import time
 
 import pytest
 from websockets.asyncio.client import connect
-from websockets.exceptions import InvalidStatus
+from websockets.exceptions import ConnectionClosed, InvalidStatus
 
-from .conftest import receive_until, run_async, wait_for
+from bayesteach.store import Store
+
+from .conftest import receive_until, run_async, server_process, wait_for
 
 log = logging.getLogger(__name__)
 
@@ -163,3 +166,26 @@ def test_the_server_listens_on_loopback_only(server):
     assert ns.host == "127.0.0.1" and ns.port == 8000 and ns.speed == 1.0 and ns.db is None
     ns = parser.parse_args(["serve", "--host", "0.0.0.0", "--port", "9", "--speed", "3"])
     assert (ns.host, ns.port, ns.speed) == ("0.0.0.0", 9, 3.0)
+
+
+async def _teach_then_stop_the_server(ws_url: str, proc) -> int:
+    async with connect(f"{ws_url}?seed=77") as ws:
+        await receive_until(ws, "hello")
+        await ws.send(json.dumps({"type": "reward"}))
+        await receive_until(ws, "signal")
+        proc.send_signal(signal.SIGINT)  # Ctrl-C
+        with pytest.raises(ConnectionClosed) as info:
+            while True:
+                await ws.recv()
+        return info.value.rcvd.code
+
+
+def test_stopping_the_server_ends_the_live_sessions(tmp_path):
+    db = tmp_path / "sessions.db"
+    with server_process(db) as (srv, proc):
+        code = run_async(_teach_then_stop_the_server(srv.ws_url, proc))
+        assert proc.wait(15) == 0
+    assert code == 1012  # service restart
+    with Store(db) as st:
+        (info,) = st.list()
+        assert info.ended and info.n_signals == 1
