@@ -127,7 +127,7 @@
         if (!live) return;
         applyState(live, { t: msg.t, robot: msg.robot, balls: msg.balls, held: msg.held });
         live.paused = msg.paused;
-        setSpeed(msg.speed, false);
+        if (view === live) setSpeed(msg.speed, false); // a replay keeps its own speed
         break;
       case "signal":
         if (!live) return;
