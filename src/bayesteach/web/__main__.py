@@ -17,8 +17,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    from ..store import StoreError
+
     try:
         return cmd_serve(args)
+    except StoreError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
     except ValueError as exc:
         print(f"bayesteach serve: {exc}", file=sys.stderr)
         return 2
