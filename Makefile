@@ -33,6 +33,9 @@ bench: $(STAMP)
 	$(BIN)/bayesteach bench --json out/bench.json --report BENCHMARKS.md
 	$(BIN)/python -m pytest bench --benchmark-enable --benchmark-json=out/bench-micro.json -q
 
+serve: $(STAMP)
+	$(BIN)/bayesteach serve $(SERVE_ARGS)
+
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench examples
 

@@ -299,8 +299,10 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+from .web.cli import register as _register_serve  # noqa: E402
+
 #: other subpackages add their commands here (``register(subparsers)``)
-_EXTRA_COMMANDS: list[Callable[[Any], None]] = []
+_EXTRA_COMMANDS: list[Callable[[Any], None]] = [_register_serve]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
