@@ -198,5 +198,5 @@ def test_report_from_records(tmp_path):
     text = paths[0].read_text()
     assert "bayesteach evaluate --episodes 3" in text
     assert "| tamer | shaping | 3 | 100 % |" in text
-    assert "**Chosen: `epsilon` = 0.1**" in text and "| 0.1 | 4/10 | ∞ | 900 |" in text
+    assert "**Chosen: `epsilon` = 0.1**" in text and "| 0.1 | 4/10 | ?/10 | ∞ | 900 |" in text
     assert math.isfinite(result["rows"][0]["median_signals_to_learn"])

@@ -406,14 +406,15 @@ def plot_curves(records: Sequence[dict[str, Any]], algorithms: Sequence[str],
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(4.6 * len(teachers), 7.6), layout="constrained")
+    fig = Figure(figsize=(4.6 * len(teachers), 8.0), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, len(teachers), sharex=True, sharey=True, squeeze=False)
     x = np.arange(max_signals + 1)
     for c, t in enumerate(teachers):
         for a in algorithms:
             right, learned = learning_curves(records, a, t, max_signals)
-            style = dict(color=_COLORS.get(a), lw=2.4 if a == "bayes" else 1.7, label=a)
+            style = dict(color=_COLORS.get(a), lw=2.6 if a == "bayes" else 1.8, label=a,
+                         drawstyle="steps-post")
             axes[0, c].plot(x, right, **style)
             axes[1, c].plot(x, learned, **style)
         axes[0, c].set_title(f"teacher: {t}", fontsize=13)
@@ -426,7 +427,9 @@ def plot_curves(records: Sequence[dict[str, Any]], algorithms: Sequence[str],
             ax.tick_params(labelsize=10)
     axes[0, 0].set_ylabel("fraction with (Mov, WRT) right\nafter n signals", fontsize=11)
     axes[1, 0].set_ylabel("fraction learned for good\n(signals to learn ≤ n)", fontsize=11)
-    axes[0, -1].legend(loc="lower right", fontsize=10, framealpha=0.9)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(algorithms), fontsize=11,
+               frameon=False)
     n = len({r["episode"] for r in records})
     fig.suptitle(f"Learning curves ({n} paired episodes per cell)", fontsize=14)
     return fig
@@ -466,16 +469,35 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _tuning_rows(keys: list[str], rows: list[dict[str, Any]]) -> list[str]:
+    out = ["| " + " | ".join(keys) + " | success | (Mov, WRT) right | median signals to "
+           "learn | median teaching time (s) |",
+           "|" + "|".join(["---"] * (len(keys) + 4)) + "|"]
+    for row in rows:
+        out.append("| " + " | ".join(str(row["params"][k]) for k in keys) + " | "
+                   f"{row['successes']}/{row['episodes']} | "
+                   f"{row.get('correct', '?')}/{row['episodes']} | "
+                   f"{_fmt(row['median_signals_to_learn'], 'signals')} | "
+                   f"{_fmt(row['median_teaching_time_s'])} |")
+    return out
+
+
 def _tuning_section(tuning: dict[str, Any] | None) -> str:
     if not tuning:
         return ("## Tuning\n\nNo tuning record was given (`--tuning FILE`, written by "
                 "`python -m bayesteach.baselines.tuning`).\n")
+    n1, n2 = tuning["episodes"], tuning.get("confirm", 0)
+    stages = (f"stage 1: every setting on episodes 0-{n1 - 1}; stage 2: the "
+              f"{tuning.get('finalists', 3)} best settings again on episodes {n1}-{n1 + n2 - 1}"
+              f", chosen on both stages together ({n1 + n2} episodes)") if n2 else \
+        f"every setting on {n1} episodes"
     out = ["## Tuning", "",
-           f"Each baseline's key parameters were chosen by a small grid, "
-           f"{tuning['episodes']} episodes per setting with the `{tuning['teacher']}` "
-           f"teacher, seed {tuning['seed']} (not the evaluation seed; other tasks and "
-           f"layouts), criterion: success rate, ties broken by the median signals to learn "
-           f"then teaching time. Command: `{tuning.get('command', '')}`.", ""]
+           f"Each baseline's key parameters were chosen by a small grid with the "
+           f"`{tuning['teacher']}` teacher on episodes of the tuning seed {tuning['seed']} "
+           f"(not the evaluation seed: other tasks and layouts); {stages}. Criterion: "
+           f"successes, ties broken by the median signals to learn, then the median "
+           f"teaching time. The chosen values are the parameter dataclasses' defaults. "
+           f"Command: `{tuning.get('command', '')}`.", ""]
     for algo, res in tuning["algorithms"].items():
         grid, fixed, chosen = res["grid"], res["fixed"], res["chosen"]
         keys = list(grid)
@@ -485,14 +507,11 @@ def _tuning_section(tuning: dict[str, Any] | None) -> str:
         out.append(f"### {algo}\n")
         out.append(f"Grid: {g}; fixed: {f}. **Chosen: {c}**.")
         out.append("")
-        out.append("| " + " | ".join(keys) + " | success | median signals to learn | "
-                   "median teaching time (s) |")
-        out.append("|" + "|".join(["---"] * (len(keys) + 3)) + "|")
-        for row in res["results"]:
-            out.append("| " + " | ".join(str(row["params"][k]) for k in keys) + " | "
-                       f"{row['successes']}/{row['episodes']} | "
-                       f"{_fmt(row['median_signals_to_learn'], 'signals')} | "
-                       f"{_fmt(row['median_teaching_time_s'])} |")
+        out += _tuning_rows(keys, res["results"])
+        if res.get("confirmation"):
+            out += ["", f"Finalists over both stages ({res['confirmation'][0]['episodes']} "
+                    "episodes):", ""]
+            out += _tuning_rows(keys, res["confirmation"])
         out.append("")
     return "\n".join(out)
 
@@ -638,7 +657,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--max-teaching", type=float, default=900.0,
                    help="session limit, simulated s (default: 900)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_evaluate)
+    p.set_defaults(func=cmd_evaluate, command_line=None)
     return p
 
 
@@ -655,11 +674,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                          episodes=args.episodes, seed=args.seed,
                          noisy_epsilon=args.noisy_epsilon, noisy_mu=args.noisy_mu,
                          delay_median_s=args.delay_median, max_teaching_s=args.max_teaching)
-        argv = ["bayesteach", "evaluate", *sys.argv[2:]] if sys.argv[1:2] == ["evaluate"] \
-            else ["bayesteach", "evaluate"]
+        command = args.command_line or shlex.join(
+            ["bayesteach", "evaluate", *sys.argv[2:]] if sys.argv[1:2] == ["evaluate"]
+            else ["bayesteach", "evaluate"])
         result = main_evaluate(cfg, workers=args.workers, backend=args.backend,
                                address=args.address, progress=not args.quiet,
-                               command=shlex.join(argv))
+                               command=command)
     if args.json_path:
         Path(args.json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json_path).write_text(json.dumps(result, indent=1) + "\n")
@@ -684,3 +704,22 @@ def main_evaluate(cfg: EvalConfig, *, workers: int = 1, backend: str = "local",
     return {"config": cfg.to_json(), "command": command, "meta": meta, "rows": rows,
             "episodes": records}
 
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m bayesteach.evaluation [options]``: ``bayesteach evaluate`` on its own."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    p = argparse.ArgumentParser(prog="bayesteach")
+    register(p.add_subparsers(dest="command", required=True))
+    args = p.parse_args(["evaluate", *argv])
+    args.command_line = shlex.join(["bayesteach", "evaluate", *argv])
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, KeyError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"bayesteach evaluate: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
