@@ -18,9 +18,11 @@ task (``capture Mov`` if it is not held, ``release`` if Mov = 0 and a ball is he
 random primitive (:func:`~.primitives.random_primitive`); before the first press, always
 random.
 
-Parameters (:class:`AppendParams`) were chosen by the tuning run in ``EVALUATION.md``
-("Tuning"): ``exploit`` over a grid on 10 episodes with the shaping teacher (tuning seed,
-not the evaluation seed), best success rate (ties: fewer signals to learn).
+Parameters (:class:`AppendParams`) were chosen by the tuning run recorded in
+``EVALUATION.md`` ("Tuning", :mod:`.tuning`): ``exploit`` in {0, 0.3, 0.6, 0.9, 1}, 20
+episodes each with the shaping teacher (tuning seed 99, not the evaluation's), the best
+three again on 40 more. Chosen: ``exploit = 0.9`` (34/60 successes, median 19 signals to
+learn; ``exploit = 0``, pure random exploration, also 34/60 but 45 signals).
 """
 
 from __future__ import annotations
@@ -46,12 +48,12 @@ class AppendParams:
 
     Parameters
     ----------
-    exploit : float, default 0.3
+    exploit : float, default 0.9
         Probability of performing the current reading instead of a random primitive,
         in [0, 1].
     """
 
-    exploit: float = 0.3
+    exploit: float = 0.9
 
     def __post_init__(self) -> None:
         check_params(self, {"exploit": ("[]", 0.0, 1.0)})

@@ -34,10 +34,12 @@ when it arrived, per held ball: ``n[H, a]``. A plan is a random primitive
 (:func:`~.primitives.random_primitive`) with probability ``epsilon``, else primitive
 ``a`` with probability proportional to ``n[H, a] + pseudo_count`` over the valid ones.
 
-Parameters (:class:`CountingParams`) were chosen by the tuning run in ``EVALUATION.md``
-("Tuning"): a grid over ``epsilon`` x ``pseudo_count`` x ``held_weight`` on 10 episodes
-with the shaping teacher (tuning seed, not the evaluation seed), best success rate (ties:
-fewer signals to learn).
+Parameters (:class:`CountingParams`) were chosen by the tuning run recorded in
+``EVALUATION.md`` ("Tuning", :mod:`.tuning`): ``epsilon`` in {0.1, 0.3, 0.6, 0.9} x
+``pseudo_count`` in {0.1, 1} x ``held_weight`` in {1, 2}, 20 episodes each with the shaping
+teacher (tuning seed 99, not the evaluation's), the best three again on 40 more. Chosen:
+``epsilon = 0.1, pseudo_count = 0.1, held_weight = 2`` (45/60 successes; runner-up
+``epsilon = 0.6, pseudo_count = 1``: 44/60, slower).
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ class CountingParams:
 
     Parameters
     ----------
-    epsilon : float, default 0.3
+    epsilon : float, default 0.1
         Probability of a random primitive instead of one drawn by counts, in [0, 1].
     pseudo_count : float, default 0.1
         Added to every valid primitive's count when drawing by counts, in (0, 100].
@@ -85,7 +87,7 @@ class CountingParams:
         Width of the distance histogram's bins, in (0, 10000).
     """
 
-    epsilon: float = 0.3
+    epsilon: float = 0.1
     pseudo_count: float = 0.1
     held_weight: float = 2.0
     face_tolerance_deg: float = 20.0

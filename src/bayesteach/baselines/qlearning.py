@@ -19,10 +19,16 @@ The learned task is read from the greedy policy run for 60 s from the start layo
 ball it ends up holding (Mov), which ball it last approached or carried to (WRT), and the
 separation where it stops (:func:`~.base.task_from_rollout`).
 
-Parameters (:class:`QLearningParams`) were chosen by the tuning run in ``EVALUATION.md``
-("Tuning"): a grid over ``state`` x ``epsilon`` x ``gamma`` (``alpha`` 0.3, as in Sophie's
-Kitchen, not tuned) on 10 episodes with the shaping teacher (tuning seed, not the
-evaluation seed), best success rate (ties: fewer signals to learn).
+Parameters (:class:`QLearningParams`) were chosen by the tuning run recorded in
+``EVALUATION.md`` ("Tuning", :mod:`.tuning`): ``state`` in {held, held+faced,
+held+faced+bins} x ``epsilon`` in {0.1, 0.3} x ``gamma`` in {0, 0.25, 0.75} (``alpha``
+0.3 fixed), 20 episodes each with the shaping teacher (tuning seed 99, not the
+evaluation's), the best three again on 40 more. Chosen: ``state = "held", epsilon = 0.3,
+gamma = 0`` (16/60 successes; ``gamma = 0.25``: 10/60). Why ``gamma = 0`` wins: the shaping
+teacher rewards every re-capture of Mov, so with any discount the capture-release loop is
+worth more than carrying Mov to WRT (a positive reward cycle; the greedy policy then
+shuttles between capturing and releasing and never completes the task). The larger states
+spread ~150 decisions over too many table rows to learn anything in 15 minutes.
 """
 
 from __future__ import annotations
@@ -50,9 +56,9 @@ class QLearningParams:
     ----------
     alpha : float, default 0.3
         Learning rate, in (0, 1].
-    gamma : float, default 0.75
+    gamma : float, default 0.0
         Discount per decision, in [0, 1).
-    epsilon : float, default 0.2
+    epsilon : float, default 0.3
         Probability of a random primitive, in [0, 1].
     state : str, default "held"
         The state encoding (:mod:`.tabular`).
@@ -61,8 +67,8 @@ class QLearningParams:
     """
 
     alpha: float = 0.3
-    gamma: float = 0.75
-    epsilon: float = 0.2
+    gamma: float = 0.0
+    epsilon: float = 0.3
     state: str = "held"
     face_tolerance_deg: float = 20.0
 

@@ -24,10 +24,13 @@ TAMER is myopic (it maximises the predicted immediate human reward), so it relie
 teacher rewarding each step; the learned task is read from its greedy policy run for 60 s
 from the start layout (:func:`~.base.task_from_rollout`).
 
-Parameters (:class:`TamerParams`) were chosen by the tuning run in ``EVALUATION.md``
-("Tuning"): a grid over ``state`` x ``epsilon`` x ``silence_weight`` (``alpha`` 0.5 and the
-0.2-0.8 s window not tuned) on 10 episodes with the shaping teacher (tuning seed), best
-success rate (ties: fewer signals to learn).
+Parameters (:class:`TamerParams`) were chosen by the tuning run recorded in
+``EVALUATION.md`` ("Tuning", :mod:`.tuning`): ``state`` in {held, held+faced,
+held+faced+bins} x ``epsilon`` in {0.1, 0.3} x ``silence_weight`` in {0, 0.2} (``alpha``
+0.5 and the 0.2-0.8 s window fixed), 20 episodes each with the shaping teacher (tuning
+seed 99, not the evaluation's), the best three again on 40 more. Chosen: ``state =
+"held", epsilon = 0.3, silence_weight = 0.2`` (10/60 successes; TAMER as published,
+``silence_weight = 0``: 2/60).
 """
 
 from __future__ import annotations
@@ -55,12 +58,12 @@ class TamerParams:
     ----------
     alpha : float, default 0.5
         Step size of the reward model's update, in (0, 1].
-    epsilon : float, default 0.1
+    epsilon : float, default 0.3
         Probability of a random primitive, in [0, 1].
     delay_min_s, delay_max_s : float, default 0.2, 0.8
         The credit window: a press at ``t`` credits what happened in
         ``[t - delay_max_s, t - delay_min_s]`` (uniform density), ``0 <= min < max <= 10``.
-    silence_weight : float, default 0.0
+    silence_weight : float, default 0.2
         Weight of the 0 target for a decision that received no credit (0: learn only from
         presses, as TAMER), in [0, 1].
     state : str, default "held"
@@ -70,10 +73,10 @@ class TamerParams:
     """
 
     alpha: float = 0.5
-    epsilon: float = 0.1
+    epsilon: float = 0.3
     delay_min_s: float = 0.2
     delay_max_s: float = 0.8
-    silence_weight: float = 0.0
+    silence_weight: float = 0.2
     state: str = "held"
     face_tolerance_deg: float = 20.0
 
