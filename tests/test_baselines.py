@@ -360,3 +360,17 @@ def test_parameters_are_validated_by_name():
 def test_unknown_algorithm_lists_the_valid_ones():
     with pytest.raises(KeyError, match="valid: append, bayes, counting, qlearning, tamer"):
         ALGORITHMS["sarsa"]
+
+
+def test_defaults_are_the_recorded_tuning_choice():
+    import json
+
+    from bayesteach.baselines.tuning import FIXED, GRIDS, TUNING_RECORD
+
+    record = json.loads(TUNING_RECORD.read_text())
+    assert record["seed"] != 2026          # not the evaluation seed
+    for name, res in record["algorithms"].items():
+        defaults = ALGORITHMS[name].params_type()
+        assert res["grid"] == GRIDS[name] and res["fixed"] == FIXED[name]
+        for key, value in {**res["chosen"], **res["fixed"]}.items():
+            assert getattr(defaults, key) == value, (name, key)

@@ -645,7 +645,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--json", dest="json_path", metavar="FILE",
                    help="write the rows and every episode as JSON")
     p.add_argument("--report", metavar="FILE", help="write a Markdown report (EVALUATION.md)")
-    p.add_argument("--tuning", metavar="FILE", help="tuning record to include in the report")
+    p.add_argument("--tuning", metavar="FILE",
+                   help="tuning record for the report (default: the one the baselines' "
+                        "parameters come from, bayesteach/baselines/tuning_record.json)")
     p.add_argument("--from-json", metavar="FILE",
                    help="do not run: rebuild the report from an earlier --json file")
     p.add_argument("--noisy-epsilon", type=float, default=0.1,
@@ -663,9 +665,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from .baselines import ALGORITHMS
+    from .baselines.tuning import TUNING_RECORD
     from .teaching import TEACHERS
 
-    tuning = json.loads(Path(args.tuning).read_text()) if args.tuning else None
+    record = Path(args.tuning) if args.tuning else TUNING_RECORD
+    tuning = json.loads(record.read_text()) if record.is_file() else None
     if args.from_json:
         result = json.loads(Path(args.from_json).read_text())
     else:

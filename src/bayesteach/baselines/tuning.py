@@ -12,7 +12,8 @@ differ from the evaluated ones. Two stages:
 
 Settings are ranked by successes (stage 2: over both stages); ties go to the smaller median
 signals to learn, then the shorter median teaching time. The chosen values are the
-dataclasses' defaults.
+dataclasses' defaults; the run's ``--json`` is kept as :data:`TUNING_RECORD`
+(``tuning_record.json`` beside this module), which ``bayesteach evaluate --report`` renders.
 
     python -m bayesteach.baselines.tuning --episodes 20 --confirm 40 --workers 2 \
         --json out/tuning.json
@@ -29,10 +30,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["FIXED", "GRIDS", "TUNING_SEED", "choose", "main", "tune"]
+__all__ = ["FIXED", "GRIDS", "TUNING_RECORD", "TUNING_SEED", "choose", "main", "tune"]
 
 #: not an evaluation seed (``bayesteach evaluate`` defaults to 2026)
 TUNING_SEED = 99
+
+#: the record of the run the parameters' defaults come from (``--json`` of that run)
+TUNING_RECORD = Path(__file__).with_name("tuning_record.json")
 
 GRIDS: dict[str, dict[str, list[Any]]] = {
     "counting": {"epsilon": [0.1, 0.3, 0.6, 0.9], "pseudo_count": [0.1, 1.0],
