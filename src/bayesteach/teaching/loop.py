@@ -26,7 +26,7 @@ from ..models import LearnedTask
 from ..replay import SignalReport, make_engine, make_model, signal_report
 from ..session import EndEvent, Event, Header, Session, SignalEvent, StateEvent
 from ..snapshot import Snapshot
-from ..world.controller import Approach, Capture, Carry, GoalStatus, plan
+from ..world.controller import Approach, Capture, Carry, GoalStatus, execute, plan
 from ..world.physics import (
     STOP,
     WorldParams,
@@ -39,8 +39,8 @@ from ..world.physics import (
 from .actions import SELECTORS, Plan
 from .teachers import Task, Teacher
 
-__all__ = ["LoopParams", "TeachingLoop", "Execution", "SimulationResult", "StoreSink",
-           "simulate"]
+__all__ = ["GoalFollower", "LoopParams", "TeachingLoop", "Execution", "SimulationResult",
+           "StoreSink", "simulate"]
 
 log = logging.getLogger(__name__)
 
@@ -71,6 +71,50 @@ class Execution:
     status: str                 # "reached", "failed", "timeout" or "not executable"
     separation_mm: float | None  # achieved dist(Mov*, WRT*) at the end
     error_mm: float | None      # |achieved - target| for the task given as target
+
+
+class GoalFollower:
+    """Drives the world through a plan's goals, one physics step at a time (VI.J).
+
+    Each goal runs until the controller reports it reached (then the next one), failed, or
+    ``goal_timeout_s`` passed; after the last goal the robot holds still. :meth:`step`
+    says when to re-plan: a failed or timed-out goal, or ``replan_wait_s`` after the last
+    goal was reached. Every learner that acts through controller goals shares this.
+    """
+
+    def __init__(self, world_params: WorldParams, params: LoopParams,
+                 camera_rng: np.random.Generator | None = None) -> None:
+        self.world_params, self.params, self.camera_rng = world_params, params, camera_rng
+        self.goals: tuple = ()
+        self.start((), 0.0)
+
+    def start(self, goals: tuple, t: float) -> None:
+        """Follow ``goals`` from time ``t``."""
+        self.goals, self.index = tuple(goals), 0
+        self.goal_since = self.waiting_since = t
+
+    def step(self, world: WorldState) -> tuple[WorldState, bool]:
+        """The world one step later, and whether the robot should re-plan now."""
+        p, wp, t = self.params, self.world_params, world.t
+        action, replan = STOP, False
+        if self.index < len(self.goals):
+            seen = observe(world, wp, self.camera_rng) if self.camera_rng is not None else world
+            status, action = plan(seen, self.goals[self.index], wp)
+            if status is GoalStatus.REACHED:
+                self.index += 1
+                self.goal_since = t
+                if self.index == len(self.goals):
+                    self.waiting_since = t
+            elif status is GoalStatus.FAILED or t - self.goal_since > p.goal_timeout_s:
+                log.debug("goal %s %s at t=%.2f: re-planning", self.goals[self.index],
+                          status.value, t)
+                action, replan = STOP, True
+        elif t - self.waiting_since >= p.replan_wait_s:
+            replan = True
+        if action is STOP and world.speed == 0.0 and world.turn_rate == 0.0:
+            # at rest and told to stay: the physics would return the same world
+            return _at_time(world, t + wp.dt), replan
+        return transition(world, action, wp), replan
 
 
 class TeachingLoop:
@@ -120,6 +164,7 @@ class TeachingLoop:
         start = self.snapshot()
         self.engine = make_engine(engine, self.model, start, **(engine_options or {}))
         self.reports: list[SignalReport] = []
+        self._follow = GoalFollower(world_params, self.params, camera_rng)
         self._record(StateEvent(world.t, start))
         self._next_record = world.t + 1.0 / self.params.record_hz
         self.plan: Plan
@@ -137,32 +182,12 @@ class TeachingLoop:
     # ---- the loop ---------------------------------------------------------------------------
     def step(self) -> None:
         """Advance the world by one physics step, driving toward the current plan."""
-        p = self.params
-        action = STOP
-        if self._goal < len(self.plan.goals):
-            seen = self.snapshot() if self.camera_rng is not None else self.world
-            status, action = plan(seen, self.plan.goals[self._goal], self.world_params)
-            if status is GoalStatus.REACHED:
-                self._goal += 1
-                self._goal_since = self.t
-                if self._goal == len(self.plan.goals):
-                    self._waiting_since = self.t
-            elif status is GoalStatus.FAILED or self.t - self._goal_since > p.goal_timeout_s:
-                log.debug("goal %s %s at t=%.2f: re-planning", self.plan.goals[self._goal],
-                          status.value, self.t)
-                self._replan()
-                action = STOP
-        elif self.t - self._waiting_since >= p.replan_wait_s:
+        self.world, replan = self._follow.step(self.world)
+        if replan:
             self._replan()
-        w = self.world
-        if action is STOP and w.speed == 0.0 and w.turn_rate == 0.0:
-            # at rest and told to stay: the physics would return the same world
-            self.world = _at_time(w, w.t + self.world_params.dt)
-        else:
-            self.world = transition(w, action, self.world_params)
         if self.t >= self._next_record - 1e-9:
             self._record(StateEvent(self.t, self.snapshot()))
-            self._next_record += 1.0 / p.record_hz
+            self._next_record += 1.0 / self.params.record_hz
 
     def press(self, kind: str = "reward") -> SignalReport:
         """A reward arrives now: record it, update the posterior, re-plan (VI.J)."""
@@ -209,23 +234,18 @@ class TeachingLoop:
             return Execution(Session(self.header, events), "not executable", None, None)
         goals = ([Approach(lt.wrt, lt.distance_mm)] if lt.mov == 0 else
                  [Capture(lt.mov), Carry(lt.wrt, lt.distance_mm)])
-        status, next_rec = "reached", 1.0 / self.params.record_hz
+        dt_rec = 1.0 / self.params.record_hz
+
+        def record(w: WorldState) -> None:
+            if w.t >= (len(events)) * dt_rec - 1e-9:
+                events.append(StateEvent(w.t, observe(w, self.world_params)))
+
+        status = "reached"
         for goal in goals:
-            while True:
-                st, action = plan(world, goal, self.world_params)
-                if st is GoalStatus.FAILED:
-                    status = "failed"
-                    break
-                if st is GoalStatus.REACHED:
-                    break
-                if world.t >= self.params.execution_timeout_s:
-                    status = "timeout"
-                    break
-                world = transition(world, action, self.world_params)
-                if world.t >= next_rec - 1e-9:
-                    events.append(StateEvent(world.t, observe(world, self.world_params)))
-                    next_rec += 1.0 / self.params.record_hz
-            if status != "reached":
+            world, st = execute(world, goal, self.world_params, on_step=record,
+                                timeout=self.params.execution_timeout_s - world.t)
+            if st is not GoalStatus.REACHED:
+                status = "failed" if st is GoalStatus.FAILED else "timeout"
                 break
         final = observe(world, self.world_params)
         events += [StateEvent(world.t, final), EndEvent(world.t)]
@@ -243,9 +263,7 @@ class TeachingLoop:
     def _replan(self) -> None:
         self.plan = self.selector.select(self.engine.posterior(), self.model,
                                          self.engine.context, self.snapshot(), self.rng)
-        self._goal = 0
-        self._goal_since = self.t
-        self._waiting_since = self.t
+        self._follow.start(self.plan.goals, self.t)
         log.debug("t=%.2f plan %s (%s)", self.t, self.plan.goals,
                   self.plan.prediction.type_name)
 
