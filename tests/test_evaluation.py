@@ -178,7 +178,9 @@ def test_teacher_error_model_is_validated_by_name():
 
 
 def test_report_from_records(tmp_path):
-    recs = [{"algorithm": a, "teacher": "shaping", "episode": e, "signals_to_learn": 2,
+    recs = [{"algorithm": a, "teacher": "shaping", "episode": e, "signals_to_learn": 2 + e,
+             "task": {"mov": e, "wrt": 3, "distance_mm": 400.0},
+             "learned": {"mov": e, "wrt": 3, "distance_mm": 400.0, "probability": 1.0},
              "success": True, "correct": True, "completed": True, "signals": 4,
              "teaching_time_s": 50.0, "execution_error_mm": 5.0, "gave_up": False,
              "mistakes": 0, "policy": False, "correct_after": [False, True, True, True]}
@@ -200,3 +202,28 @@ def test_report_from_records(tmp_path):
     assert "| tamer | shaping | 3 | 100 % |" in text
     assert "**Chosen: `epsilon` = 0.1**" in text and "| 0.1 | 4/10 | ?/10 | ∞ | 900 |" in text
     assert math.isfinite(result["rows"][0]["median_signals_to_learn"])
+    # breakdown: episode 0 is a Mov = 0 task; paired: tamer vs bayes on the same 3 episodes
+    assert "| bayes | shaping | 100 % (n = 1) | 100 % (n = 2) |" in text
+    assert "| shaping | tamer | 3 | 0 | 0 | 3 | 3 | 3 | 0 | 0 |" in text
+
+
+def test_paired_and_breakdown_by_hand():
+    from bayesteach.evaluation import breakdown, paired
+
+    def rec(a, e, stl, success, mov=1, learned_mov=1):
+        return {"algorithm": a, "teacher": "t", "episode": e, "signals_to_learn": stl,
+                "success": success, "correct": success, "signals": 3,
+                "task": {"mov": mov, "wrt": 2, "distance_mm": 300.0},
+                "learned": {"mov": learned_mov, "wrt": 2, "distance_mm": 300.0,
+                            "probability": 1.0}}
+
+    recs = [rec("bayes", 0, 2, True), rec("bayes", 1, None, False, learned_mov=0),
+            rec("bayes", 2, 4, True), rec("x", 0, 5, True), rec("x", 1, 3, True),
+            rec("x", 2, 1, True)]
+    (row,) = paired(recs, ["t"], ["bayes", "x"])
+    assert (row["both"], row["only_reference"], row["only_other"]) == (2, 0, 1)
+    # both learned in episodes 0 and 2: bayes 2 vs 5 (fewer), 4 vs 1 (more)
+    assert row["both_learned"] == 2 and (row["reference_fewer"], row["reference_more"]) == (1, 1)
+    assert row["median_signals_to_learn_reference"] == 3.0
+    b = breakdown(recs, ["bayes"], ["t"])[0]
+    assert b["mov0_lock"] == 1 and b["wrong_wrt"] == 0 and b["learned"] == 2

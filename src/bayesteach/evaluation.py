@@ -60,11 +60,14 @@ __all__ = [
     "ROW_KEYS",
     "EvalConfig",
     "Job",
+    "analyse",
+    "breakdown",
     "episode_setup",
     "jobs_for",
     "learning_curves",
     "main_evaluate",
     "markdown_table",
+    "paired",
     "plot_curves",
     "register",
     "run_grid",
@@ -366,7 +369,79 @@ def summarise(records: Sequence[dict[str, Any]], algorithms: Sequence[str] | Non
                 "executable_rate": len(errs) / n,
                 "give_up_rate": sum(r["gave_up"] for r in rs) / n,
                 "mistakes": float(np.mean([r["mistakes"] for r in rs])),
+                "presses_per_min": 60.0 * sum(r["signals"] for r in rs)
+                / max(sum(r["teaching_time_s"] for r in rs), 1e-9),
                 "policy": bool(rs[0]["policy"]),
+            })
+    return rows
+
+
+def breakdown(records: Sequence[dict[str, Any]], algorithms: Sequence[str],
+              teachers: Sequence[str]) -> list[dict[str, Any]]:
+    """Per (algorithm, teacher): success for ``Mov = 0`` and ``Mov >= 1`` tasks, the median
+    signals to learn among the episodes that learned, and why the others failed.
+
+    Failure classes (wrong answer after at least one press): ``mov0_lock`` (true Mov >= 1,
+    learned Mov = 0), ``wrong_mov`` (any other wrong Mov), ``wrong_wrt`` (Mov right, WRT
+    wrong); ``no_press``: the teacher never pressed.
+    """
+    rows = []
+    for a in algorithms:
+        for t in teachers:
+            rs = [r for r in records if r["algorithm"] == a and r["teacher"] == t]
+            if not rs:
+                continue
+            m0 = [r["success"] for r in rs if r["task"]["mov"] == 0]
+            m1 = [r["success"] for r in rs if r["task"]["mov"] != 0]
+            stl = [r["signals_to_learn"] for r in rs if r["signals_to_learn"] is not None]
+            wrong = [r for r in rs if not r["correct"] and r["signals"] > 0]
+            lock = [r for r in wrong if r["task"]["mov"] >= 1 and r["learned"]["mov"] == 0]
+            wmov = [r for r in wrong if r["learned"]["mov"] != r["task"]["mov"]]
+            rows.append({
+                "algorithm": a, "teacher": t,
+                "episodes_mov0": len(m0), "success_mov0": float(np.mean(m0)) if m0 else None,
+                "episodes_mov": len(m1), "success_mov": float(np.mean(m1)) if m1 else None,
+                "learned": len(stl),
+                "median_signals_to_learn_if_learned": _median(stl),
+                "no_press": sum(r["signals"] == 0 for r in rs),
+                "mov0_lock": len(lock), "wrong_mov": len(wmov) - len(lock),
+                "wrong_wrt": len(wrong) - len(wmov),
+            })
+    return rows
+
+
+def paired(records: Sequence[dict[str, Any]], teachers: Sequence[str], others: Sequence[str],
+           reference: str = "bayes") -> list[dict[str, Any]]:
+    """``reference`` against each other algorithm on the same episodes, per teacher.
+
+    ``both`` / ``only_reference`` / ``only_other``: episodes that succeed with both, only
+    the reference, only the other. On the episodes where *both* learned (finite signals to
+    learn): their number, each one's median signals to learn there, and in how many the
+    reference needed fewer / more signals.
+    """
+    rows = []
+    for t in teachers:
+        ref = {r["episode"]: r for r in records if r["algorithm"] == reference
+               and r["teacher"] == t}
+        for a in others:
+            oth = {r["episode"]: r for r in records if r["algorithm"] == a and r["teacher"] == t}
+            eps = sorted(set(ref) & set(oth))
+            if a == reference or not eps:
+                continue
+            both = [e for e in eps if ref[e]["signals_to_learn"] is not None
+                    and oth[e]["signals_to_learn"] is not None]
+            sr = [ref[e]["signals_to_learn"] for e in both]
+            so = [oth[e]["signals_to_learn"] for e in both]
+            rows.append({
+                "teacher": t, "reference": reference, "algorithm": a, "episodes": len(eps),
+                "both": sum(ref[e]["success"] and oth[e]["success"] for e in eps),
+                "only_reference": sum(ref[e]["success"] and not oth[e]["success"] for e in eps),
+                "only_other": sum(oth[e]["success"] and not ref[e]["success"] for e in eps),
+                "both_learned": len(both),
+                "median_signals_to_learn_reference": _median(sr),
+                "median_signals_to_learn_other": _median(so),
+                "reference_fewer": sum(x < y for x, y in zip(sr, so, strict=True)),
+                "reference_more": sum(x > y for x, y in zip(sr, so, strict=True)),
             })
     return rows
 
@@ -469,6 +544,45 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _pct(v: float | None) -> str:
+    return "—" if v is None else f"{100 * v:.0f} %"
+
+
+def breakdown_table(rows: Sequence[dict[str, Any]], summary: Sequence[dict[str, Any]]) -> str:
+    rate = {(r["algorithm"], r["teacher"]): r["presses_per_min"] for r in summary}
+    out = ["| algorithm | teacher | success, Mov = 0 | success, Mov ≥ 1 | presses per minute | "
+           "learned | median signals to learn, if learned | no press | wrong: Mov = 0 read "
+           "for Mov ≥ 1 | wrong: other Mov | wrong: WRT |",
+           "|" + "|".join(["---"] * 11) + "|"]
+    for r in rows:
+        out.append(
+            f"| {r['algorithm']} | {r['teacher']} | {_pct(r['success_mov0'])} "
+            f"(n = {r['episodes_mov0']}) | {_pct(r['success_mov'])} (n = {r['episodes_mov']}) | "
+            f"{rate.get((r['algorithm'], r['teacher']), float('nan')):.2f} | {r['learned']} | "
+            f"{_fmt(r['median_signals_to_learn_if_learned'], 'signals')} | {r['no_press']} | "
+            f"{r['mov0_lock']} | {r['wrong_mov']} | {r['wrong_wrt']} |")
+    return "\n".join(out)
+
+
+def paired_table(rows: Sequence[dict[str, Any]]) -> str:
+    if not rows:
+        return "(no reference algorithm in this run)"
+    ref = rows[0]["reference"]
+    out = [f"| teacher | {ref} vs | success: both | only {ref} | only the other | both "
+           f"learned | median signals to learn there: {ref} | the other | {ref} needed "
+           "fewer | more |",
+           "|" + "|".join(["---"] * 10) + "|"]
+    for r in rows:
+        kind = "signals" if r["both_learned"] else ""
+        out.append(
+            f"| {r['teacher']} | {r['algorithm']} | {r['both']} | {r['only_reference']} | "
+            f"{r['only_other']} | {r['both_learned']} | "
+            f"{_fmt(r['median_signals_to_learn_reference'], kind)} | "
+            f"{_fmt(r['median_signals_to_learn_other'], kind)} | "
+            f"{r['reference_fewer']} | {r['reference_more']} |")
+    return "\n".join(out)
+
+
 def _tuning_rows(keys: list[str], rows: list[dict[str, Any]]) -> list[str]:
     out = ["| " + " | ".join(keys) + " | success | (Mov, WRT) right | median signals to "
            "learn | median teaching time (s) |",
@@ -516,12 +630,21 @@ def _tuning_section(tuning: dict[str, Any] | None) -> str:
     return "\n".join(out)
 
 
-def _git_commit() -> str | None:
+def _git(*args: str) -> str | None:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, check=True, timeout=5).stdout.strip() or None
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True,
+                              timeout=5).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
+
+
+def _git_commit() -> str | None:
+    """``HEAD`` (short), with ``+dirty`` if tracked source files differ from it."""
+    head = _git("rev-parse", "--short", "HEAD")
+    if not head:
+        return None
+    dirty = _git("status", "--porcelain", "--untracked-files=no", "--", "src")
+    return head + ("+dirty" if dirty else "")
 
 
 def write_report(result: dict[str, Any], path: Path, *, figure_dir: Path | None = None,
@@ -532,7 +655,12 @@ def write_report(result: dict[str, Any], path: Path, *, figure_dir: Path | None 
     figure_dir.mkdir(parents=True, exist_ok=True)
     cfg = result["config"]
     records, rows = result["episodes"], result["rows"]
-    fig = plot_curves(records, cfg["algorithms"], cfg["teachers"])
+    algos, teachers = cfg["algorithms"], cfg["teachers"]
+    brk = result.get("breakdown") or breakdown(records, algos, teachers)
+    pair = result.get("paired")
+    if pair is None:
+        pair = paired(records, teachers, algos) if "bayes" in algos else []
+    fig = plot_curves(records, algos, teachers)
     png = figure_dir / "eval_curves.png"
     fig.savefig(png, dpi=110)
     rel = png.relative_to(path.parent) if png.is_relative_to(path.parent) else png
@@ -575,6 +703,23 @@ true task at the end of the execution, median over the episodes that could be ex
 (*executable*: the Bayesian learner has no distance until it believes a final press came).
 *Teacher gave up*: the 900 s ran out. *Mistaken presses*: mean per episode (noisy teacher).
 95 % CI: Wilson interval of the success rate.
+
+## Where the answers come from
+
+{breakdown_table(brk, rows)}
+
+*Presses per minute*: all presses over all teaching time. *Learned*: episodes with a finite
+signals to learn; their median is the signal efficiency of the episodes that did learn. The
+last three columns classify the episodes whose final answer was wrong (after at least one
+press).
+
+## Paired with the Bayesian learner
+
+{paired_table(pair)}
+
+The same episodes (task, layout, teacher stream) for both. *Both learned*: episodes in which
+both reached a (Mov, WRT) answer that stayed right; on those, the median signals to learn of
+each and in how many episodes the Bayesian learner needed fewer or more presses.
 
 ## Learning curves
 
@@ -671,7 +816,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     record = Path(args.tuning) if args.tuning else TUNING_RECORD
     tuning = json.loads(record.read_text()) if record.is_file() else None
     if args.from_json:
-        result = json.loads(Path(args.from_json).read_text())
+        result = analyse(json.loads(Path(args.from_json).read_text()))
     else:
         cfg = EvalConfig(algorithms=_names(args.algorithms, ALGORITHMS, "algorithm"),
                          teachers=_names(args.teachers, TEACHERS, "teacher"),
@@ -698,15 +843,24 @@ def main_evaluate(cfg: EvalConfig, *, workers: int = 1, backend: str = "local",
                   command: str = "", params: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run the grid; ``{"config", "command", "meta", "rows", "episodes"}`` (JSON-ready)."""
     t0 = time.perf_counter()
+    commit = _git_commit()        # before running: the code the episodes ran with
     jobs = jobs_for(cfg, params)
     records = run_grid(jobs, workers=workers, backend=backend, address=address,
                        progress=progress)
-    rows = summarise(records, cfg.algorithms, cfg.teachers)
-    meta = {"commit": _git_commit(), "python": platform.python_version(),
+    meta = {"commit": commit, "python": platform.python_version(),
             "workers": workers, "backend": backend, "episodes_run": len(records),
             "wall_s": time.perf_counter() - t0}
-    return {"config": cfg.to_json(), "command": command, "meta": meta, "rows": rows,
-            "episodes": records}
+    return analyse({"config": cfg.to_json(), "command": command, "meta": meta,
+                    "episodes": records})
+
+
+def analyse(result: dict[str, Any]) -> dict[str, Any]:
+    """Add ``rows``, ``breakdown`` and ``paired`` (against ``bayes``) from the episodes."""
+    cfg, records = result["config"], result["episodes"]
+    algos, teachers = cfg["algorithms"], cfg["teachers"]
+    return {**result, "rows": summarise(records, algos, teachers),
+            "breakdown": breakdown(records, algos, teachers),
+            "paired": paired(records, teachers, algos) if "bayes" in algos else []}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -8,12 +8,13 @@ also has :meth:`~PolicyLearner.policy_goals`, its greedy policy, which is execut
 teaching (and, to read its answer, after every press) from the start layout.
 
 :func:`run_episode` is :class:`~bayesteach.teaching.TeachingLoop`'s stepping with a
-:class:`Learner` in place of the posterior: the world advances one physics step at a time
-with the controller (:func:`~bayesteach.world.controller.plan`) driving toward the plan's
-goals in turn; the learner re-plans on each press, ``replan_wait_s`` after the plan's last
-goal is reached, and when a goal fails or is not reached within ``goal_timeout_s``; the
-teacher watches every step. The Bayesian learner itself runs through
-:func:`bayesteach.teaching.simulate` (:func:`run_bayes`), not through this runner.
+:class:`Learner` in place of the posterior, through the loop's own
+:class:`~bayesteach.teaching.loop.GoalFollower`: the world advances one physics step at a
+time with the controller driving toward the plan's goals in turn; the learner re-plans on
+each press, ``replan_wait_s`` after the plan's last goal is reached, and when a goal fails
+or is not reached within ``goal_timeout_s``; the teacher watches every step. The Bayesian
+learner itself runs through :func:`bayesteach.teaching.simulate` (:func:`run_bayes`), not
+through this runner.
 
 The learned task is executed from the start layout, as the paper's Fig. 4:
 ``Capture(Mov)`` then ``Carry(WRT, d)``, or ``Approach(WRT, d)`` for ``Mov = 0``
@@ -61,7 +62,7 @@ from ..world.controller import (
     execute,
     plan,
 )
-from ..world.physics import STOP, WorldParams, WorldState, _state, initial, observe, transition
+from ..world.physics import WorldParams, WorldState, _state, initial, observe, transition
 
 __all__ = [
     "COMPLETION_MM",
@@ -396,6 +397,8 @@ def run_episode(learner: Learner, teacher: Teacher, task: Task, seed: int | np.r
     -------
     EpisodeResult
     """
+    from ..teaching.loop import GoalFollower, LoopParams
+
     wall0 = time.perf_counter()
     wp = world_params if world_params is not None else WorldParams()
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
@@ -411,38 +414,23 @@ def run_episode(learner: Learner, teacher: Teacher, task: Task, seed: int | np.r
         return observe(world, wp, camera)
 
     world = start
+    # the robot's stepping is the Bayesian loop's own (TeachingLoop.step): GoalFollower
+    follow = GoalFollower(wp, LoopParams(replan_wait_s=replan_wait_s,
+                                         goal_timeout_s=goal_timeout_s,
+                                         max_teaching_s=max_teaching_s), camera)
     learner.start(seen())
-    goals = learner.plan(world.t, seen(), rng)
-    gi, goal_since, waiting_since = 0, world.t, world.t
     learned_after: list[LearnedTask] = []
     presses: list[float] = []
 
     def replan() -> None:
-        nonlocal goals, gi, goal_since, waiting_since
-        goals = learner.plan(world.t, seen(), rng)
-        gi, goal_since, waiting_since = 0, world.t, world.t
+        follow.start(learner.plan(world.t, seen(), rng), world.t)
 
+    replan()
     while not teacher.satisfied and world.t < max_teaching_s:
-        # -- one step, exactly as TeachingLoop.step --
-        action = STOP
-        if gi < len(goals):
-            view = seen() if camera is not None else world
-            st, action = plan(view, goals[gi], wp)
-            if st is GoalStatus.REACHED:
-                gi += 1
-                goal_since = world.t
-                if gi == len(goals):
-                    waiting_since = world.t
-            elif st is GoalStatus.FAILED or world.t - goal_since > goal_timeout_s:
-                replan()
-                action = STOP
-        elif world.t - waiting_since >= replan_wait_s:
+        world, due = follow.step(world)
+        if due:
             replan()
-        if action is STOP and world.speed == 0.0 and world.turn_rate == 0.0:
-            world = _at_time(world, world.t + wp.dt)
-        else:
-            world = transition(world, action, wp)
-        # -- the teacher watches; a press: reward, read, re-plan --
+        # the teacher watches; a press: reward, read the learned task, re-plan
         if teacher.observe(world.t, observe(world, wp)):
             learner.reward(world.t, seen())
             presses.append(world.t)
