@@ -299,10 +299,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+from .evaluation import register as _register_evaluate  # noqa: E402
 from .web.cli import register as _register_serve  # noqa: E402
 
 #: other subpackages add their commands here (``register(subparsers)``)
-_EXTRA_COMMANDS: list[Callable[[Any], None]] = [_register_serve]
+_EXTRA_COMMANDS: list[Callable[[Any], None]] = [_register_serve, _register_evaluate]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
