@@ -129,13 +129,17 @@ def tune(algorithms: list[str], *, episodes: int = 20, confirm: int = 40, finali
          seed: int = TUNING_SEED, teacher: str = "shaping", workers: int = 1,
          progress: bool = False) -> dict[str, Any]:
     """Run both stages (module docstring); a JSON-ready record of every result."""
+    from ..evaluation import _git_commit
+
+    commit = _git_commit()
     stage1 = _stage(algorithms, {a: _settings(a) for a in algorithms}, 0, episodes, seed,
                     teacher, workers, progress)
     best = {a: sorted(stage1[a], key=_key)[:finalists] for a in algorithms}
     stage2 = _stage(algorithms, {a: [r["params"] for r in best[a]] for a in algorithms},
                     episodes, confirm, seed, teacher, workers, progress) if confirm else None
     out: dict[str, Any] = {"episodes": episodes, "confirm": confirm, "finalists": finalists,
-                           "seed": seed, "teacher": teacher, "algorithms": {}}
+                           "seed": seed, "teacher": teacher, "commit": commit,
+                           "algorithms": {}}
     for a in algorithms:
         res = {"grid": GRIDS[a], "fixed": FIXED[a],
                "results": [_public(r) for r in stage1[a]]}
