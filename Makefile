@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: setup demo test lint bench serve clean
+.PHONY: setup demo test lint bench serve evaluate tune clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -32,6 +32,14 @@ bench: $(STAMP)
 	mkdir -p out
 	$(BIN)/bayesteach bench --json out/bench.json --report BENCHMARKS.md
 	$(BIN)/python -m pytest bench --benchmark-enable --benchmark-json=out/bench-micro.json -q
+
+evaluate: $(STAMP)
+	mkdir -p out
+	$(BIN)/bayesteach evaluate --episodes 200 --seed 2026 --workers 2 --json out/eval.json --report EVALUATION.md
+
+tune: $(STAMP)
+	mkdir -p out
+	$(BIN)/python -m bayesteach.baselines.tuning --episodes 20 --confirm 40 --workers 2 --json out/tuning.json
 
 serve: $(STAMP)
 	$(BIN)/bayesteach serve $(SERVE_ARGS)
