@@ -176,6 +176,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     _print_summary(result, sys.stdout)
     print(f"wrote {session_path}, {out / 'summary.json'} and {len(figures)} figures in {out}/")
+    print("note: with the paper's model a simulated shaping session learns the right ball pair "
+          "about a third of the time (EVALUATION.md; the failure modes are in the README)")
     return 0
 
 

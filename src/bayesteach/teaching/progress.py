@@ -11,6 +11,11 @@ from rich.table import Table
 __all__ = ["LiveProgress"]
 
 
+def _short(p: float) -> str:
+    """A probability in 3 characters: ``.42``, ``1.0``."""
+    return "1.0" if p >= 0.995 else f"{p:.2f}"[1:]
+
+
 class LiveProgress:
     """Shows, after every reward: signal count, P(Mov), P(WRT) and their entropies.
 
@@ -42,8 +47,8 @@ class LiveProgress:
             best_m = max(mov, key=mov.get)
             best_w = max(wrt, key=wrt.get)
             row = (str(report.signal), f"{report.t:6.1f}",
-                   " ".join(f"{p:.2f}"[1:] if p < 1 else "1.0" for p in mov.values()),
-                   " ".join(f"{p:.2f}"[1:] if p < 1 else "1.0" for p in wrt.values()),
+                   " ".join(_short(p) for p in mov.values()),
+                   " ".join(_short(p) for p in wrt.values()),
                    f"{report.entropy_bits['mov']:.2f}", f"{report.entropy_bits['wrt']:.2f}",
                    max(report.type, key=report.type.get)[:5],
                    f"{best_m}->{best_w}")
