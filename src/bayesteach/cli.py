@@ -323,7 +323,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ValueError, KeyError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"bayesteach {args.command}: {msg}", file=sys.stderr)
-        log.debug("details", exc_info=True)  # -v shows where it came from
+        log.info("details", exc_info=True)  # -v shows where it came from
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"{where}{exc.strerror or exc}", file=sys.stderr)
