@@ -1,6 +1,8 @@
 """Micro-benchmarks of the hot functions (pytest-benchmark; run by `make bench`).
 
-No assertions on time: the numbers are for comparison within one run.
+No assertions on time: the numbers are for comparison within one run. Engine updates run on
+a freshly copied engine each round (copy untimed), so their caches are cold and the times are
+above the steady-state rows of ``bayesteach bench``, which times consecutive updates.
 """
 
 from __future__ import annotations
@@ -19,6 +21,12 @@ from bayesteach.world.physics import Action, WorldParams, initial, transition
 MODEL = Woodward2009()
 
 
+def _update(benchmark, eng, nxt, rounds: int = 200) -> None:
+    """Time ``eng.update(nxt)`` alone: every round updates a fresh copy made untimed."""
+    benchmark.pedantic(lambda e: e.update(nxt), setup=lambda: ((copy.deepcopy(eng),), {}),
+                       rounds=rounds)
+
+
 def _engine_at(name: str, n: int, **opts):
     start, signals = holding_session(n + 1, np.random.default_rng(0))
     eng = ENGINES[name](MODEL, start, **opts)
@@ -30,7 +38,7 @@ def _engine_at(name: str, n: int, **opts):
 @pytest.mark.parametrize("n", [12, 1000])
 def test_collapsed_update(benchmark, n):
     eng, nxt = _engine_at("collapsed", n)
-    benchmark(lambda: copy.deepcopy(eng).update(nxt))
+    _update(benchmark, eng, nxt)
 
 
 @pytest.mark.parametrize("n", [1000])
@@ -41,12 +49,12 @@ def test_model_prepare(benchmark, n):
 
 def test_enumerate_update_n8(benchmark):
     eng, nxt = _engine_at("enumerate", 8)
-    benchmark(lambda: copy.deepcopy(eng).update(nxt))
+    _update(benchmark, eng, nxt, rounds=30)
 
 
 def test_particles_update_2000(benchmark):
     eng, nxt = _engine_at("particles", 100, n_particles=2000, seed=1)
-    benchmark(lambda: copy.deepcopy(eng).update(nxt))
+    _update(benchmark, eng, nxt)
 
 
 def test_physics_transition(benchmark):
