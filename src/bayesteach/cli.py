@@ -324,6 +324,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"bayesteach {args.command}: {msg}", file=sys.stderr)
         log.info("details", exc_info=True)  # -v shows where it came from
+    except BrokenPipeError:
+        # the reader went away (e.g. `| head`): not an error; silence the final flush
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"{where}{exc.strerror or exc}", file=sys.stderr)
