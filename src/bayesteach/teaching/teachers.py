@@ -288,51 +288,18 @@ class ButtonParams:
 
 @dataclass(frozen=True)
 class FinalOnlyParams(ButtonParams):
-    """Parameters of the final-only teacher: exactly those of :class:`ButtonParams`.
-
-    Parameters
-    ----------
-    tolerance_mm : float, default 30.0
-        Done when ``|dist(Mov, WRT) - distance_mm| <= tolerance_mm`` with Mov held.
-    target_hysteresis_mm : float, default 10.0
-        A visit ends when the error exceeds ``tolerance_mm + target_hysteresis_mm``.
-    final_refractory_s : float, default 5.0
-        Minimum time between final decisions during one visit.
-    finals_to_stop : int, default 2
-        Satisfied once this many final presses have landed.
-    patience_s : float, default 900.0
-        Gives up this long after the first observation.
-    min_gap_s : float, default 1.5
-        Minimum time from a press to the next decision.
-    delay_median_s : float, default 0.35
-        Median reaction delay (s).
-    delay_sigma : float, default 0.4
-        Log-space standard deviation of the reaction delay.
-    """
+    """Parameters of the final-only teacher: exactly those of :class:`ButtonParams`."""
 
 
 @dataclass(frozen=True)
 class ShapingParams(ButtonParams):
     """Parameters of the shaping teacher (:class:`ShapingTeacher`).
 
+    Those of :class:`ButtonParams` (tolerance, refractory period, stopping, reaction delay),
+    and:
+
     Parameters
     ----------
-    tolerance_mm : float, default 30.0
-        Done when ``|dist(Mov, WRT) - distance_mm| <= tolerance_mm`` with Mov held.
-    target_hysteresis_mm : float, default 10.0
-        A visit ends when the error exceeds ``tolerance_mm + target_hysteresis_mm``.
-    final_refractory_s : float, default 5.0
-        Minimum time between final decisions during one visit.
-    finals_to_stop : int, default 2
-        Satisfied once this many final presses have landed.
-    patience_s : float, default 900.0
-        Gives up this long after the first observation.
-    min_gap_s : float, default 1.5
-        Minimum time from a press to the next decision.
-    delay_median_s : float, default 0.35
-        Median reaction delay (s).
-    delay_sigma : float, default 0.4
-        Log-space standard deviation of the reaction delay.
     face_tolerance_deg : float, default 15.0
         The robot *faces* a ball when ``|Θ(ball)| < face_tolerance_deg``.
     face_hysteresis_deg : float, default 5.0
