@@ -324,8 +324,8 @@ class SimulationResult:
 
 def simulate(task: Task, teacher: Teacher, seed: int, *,
              world_params: WorldParams | None = None, world: WorldState | None = None,
-             engine: str = "collapsed", selector: str = "sample",
-             params: LoopParams | None = None,
+             model: str = "woodward2009", engine: str = "collapsed",
+             selector: str = "sample", params: LoopParams | None = None,
              sink: Callable[[Header, Event], None] | None = None,
              on_signal: Callable[[TeachingLoop, SignalReport], None] | None = None,
              meta: dict[str, Any] | None = None) -> SimulationResult:
@@ -343,9 +343,10 @@ def simulate(task: Task, teacher: Teacher, seed: int, *,
         world = initial(wp, np.random.default_rng(s_layout))
     camera = np.random.default_rng(s_camera) if (wp.camera_noise_mm or wp.camera_noise_rad) \
         else None
-    info = {"teacher": teacher.name, "seed": seed, "engine": engine, "selector": selector,
+    info = {"teacher": teacher.name, "seed": seed, "model": model, "engine": engine,
+            "selector": selector,
             "task": {"mov": task.mov, "wrt": task.wrt, "distance_mm": task.distance_mm}}
-    loop = TeachingLoop(world, wp, np.random.default_rng(s_robot), engine=engine,
+    loop = TeachingLoop(world, wp, np.random.default_rng(s_robot), model=model, engine=engine,
                         selector=selector, camera_rng=camera, params=params,
                         meta={**info, **(meta or {})}, sink=sink)
     limit = loop.params.max_teaching_s
