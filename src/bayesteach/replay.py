@@ -65,8 +65,13 @@ class InferenceReport:
 
 
 def make_model(name: str, n_balls: int) -> Any:
-    """A registered model for a room with ``n_balls`` balls."""
-    return MODELS[name].for_balls(n_balls)
+    """A model (registered name or import path) for a room with ``n_balls`` balls.
+
+    Built by the class's ``for_balls(n_balls)`` if it has one, else by ``cls(n_balls=n_balls)``.
+    """
+    cls = MODELS[name]
+    for_balls = getattr(cls, "for_balls", None)
+    return for_balls(n_balls) if for_balls is not None else cls(n_balls=n_balls)
 
 
 def make_engine(name: str, model: Any, start: Any, **options: Any) -> Engine:
