@@ -67,10 +67,26 @@ def _engine_options(args: argparse.Namespace) -> dict[str, Any]:
     return {}
 
 
+def _lookup(registry: Any, value: str, option: str) -> Any:
+    """``registry[value]`` (a registered name or an import path); a bad value is a usage
+    error naming the option."""
+    try:
+        return registry[value]
+    except KeyError as exc:
+        raise UsageError(f"{option}: {exc.args[0]}") from exc
+
+
+def _check_model(args: argparse.Namespace) -> None:
+    from .models import MODELS
+
+    _lookup(MODELS, args.model, "--model")
+
+
 def cmd_infer(args: argparse.Namespace) -> int:
     from .replay import infer_session
     from .session import read_session
 
+    _check_model(args)
     session = read_session(args.session)
     report = infer_session(session, args.model, args.engine,
                            engine_options=_engine_options(args))
@@ -91,21 +107,31 @@ def _open_store(args: argparse.Namespace) -> Any:
     return Store(args.db if args.db else default_db_path())
 
 
+def _teacher_factory(args: argparse.Namespace) -> Callable[..., Any]:
+    """Check ``--model`` and ``--teacher``; the teacher's factory ``(task, rng)``."""
+    from .teaching import TEACHERS
+
+    _check_model(args)
+    return _lookup(TEACHERS, args.teacher, "--teacher")
+
+
 def _simulate(args: argparse.Namespace, *, on_signal: Callable | None = None,
               world: Any = None) -> Any:
-    from .teaching import TEACHERS, StoreSink, Task, simulate
+    from .teaching import StoreSink, Task, simulate
     from .world.physics import WorldParams
 
+    make_teacher = _teacher_factory(args)
     wp = WorldParams(n_balls=args.balls)
     task = Task(mov=args.mov, wrt=args.wrt, distance_mm=args.distance)
     if task.mov > wp.n_balls or task.wrt > wp.n_balls:
         raise UsageError(f"--mov/--wrt must name balls 0..{wp.n_balls} / 1..{wp.n_balls}")
-    teacher = TEACHERS[args.teacher](task, np.random.default_rng([args.seed, 1]))
+    teacher = make_teacher(task, np.random.default_rng([args.seed, 1]))
     store = _open_store(args)
     sink = StoreSink(store) if store is not None else None
     try:
         result = simulate(task, teacher, args.seed, world_params=wp, world=world,
-                          engine=args.engine, sink=sink, on_signal=on_signal)
+                          model=args.model, engine=args.engine, sink=sink,
+                          on_signal=on_signal)
     finally:
         if store is not None:
             store.close()
@@ -152,6 +178,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from .viz import save_figures
     from .world.physics import WorldParams, initial
 
+    _teacher_factory(args)  # a bad --model or --teacher fails before anything is written
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     # the paper's room: the robot starts at (1300, 1400) mm (Fig. 3)
@@ -164,9 +191,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     write_session(result.execution.session, out / "execution.jsonl")
     from .replay import infer_session
 
-    report = infer_session(result.session, engine_name=args.engine)
+    report = infer_session(result.session, args.model, args.engine)
     figures = save_figures(out, result.session, report, result.execution.session)
     summary = {**result.summary(), "seed": args.seed, "teacher": args.teacher,
+               "model": args.model,
                "session_file": str(session_path),
                "figures": {k: str(v) for k, v in figures.items()},
                "wall_time_s": result.wall_time_s,
@@ -222,9 +250,17 @@ def _session_lines(session: Any) -> list[str]:
 
 
 # ---- parser ----------------------------------------------------------------------------------
+def _add_model_arg(q: argparse.ArgumentParser) -> None:
+    from .models import DEFAULT_MODEL, MODELS
+
+    # no choices=: an import path names a model outside the project
+    q.add_argument("--model", default=DEFAULT_MODEL, metavar="NAME",
+                   help=f"a registered model ({', '.join(sorted(MODELS))}) or an import path "
+                        f"package.module:Name (default: {DEFAULT_MODEL})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .inference import ENGINES
-    from .models import MODELS
 
     p = argparse.ArgumentParser(
         prog="bayesteach",
@@ -238,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Read a session file and print the posterior after "
                                      "every signal, as a table or as JSON (infer-json.md).")
     inf.add_argument("session", help="session file (JSON Lines, session-format.md)")
-    inf.add_argument("--model", default="woodward2009", choices=sorted(MODELS))
+    _add_model_arg(inf)
     inf.add_argument("--engine", default="collapsed", choices=sorted(ENGINES))
     inf.add_argument("--particles", type=int, default=None, help="particle count (particles)")
     inf.add_argument("--seed", type=int, default=None, help="random seed (particles)")
@@ -255,7 +291,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the ball it is moved with respect to")
         q.add_argument("--distance", type=float, default=distance, required=distance is None,
                        help="the separation to teach, mm")
-        q.add_argument("--teacher", default="shaping", choices=sorted(TEACHERS))
+        q.add_argument("--teacher", default="shaping", metavar="NAME",
+                       help=f"a registered teacher ({', '.join(sorted(TEACHERS))}) or an "
+                            "import path package.module:Name, called as factory(task, rng) "
+                            "(default: shaping)")
+        _add_model_arg(q)
         q.add_argument("--seed", type=int, default=3)
         q.add_argument("--balls", type=int, default=3, help="number of balls (>= 2)")
         q.add_argument("--engine", default="collapsed", choices=sorted(ENGINES))
