@@ -133,6 +133,7 @@ def test_simulate_takes_model_as_import_path() -> None:
 
 @pytest.mark.parametrize("engine", ["collapsed", "enumerate"])
 def test_infer_matches_infer_session(engine: str) -> None:
+    from bayesteach.models import DEFAULT_MODEL
     from bayesteach.replay import infer_session
     from bayesteach.session import read_session
 
@@ -140,8 +141,10 @@ def test_infer_matches_infer_session(engine: str) -> None:
     expected = infer_session(session, "woodward2009", engine).to_json()
     assert expected["signals"]  # the example has rewards to compare
     for given in (session, PAPER_SESSION, str(PAPER_SESSION)):
-        assert bayesteach.infer(given, engine=engine).to_json() == expected
-    assert bayesteach.infer(session, model="woodward2009", engine=engine).to_json() == expected
+        got = bayesteach.infer(given, model="woodward2009", engine=engine).to_json()
+        assert got == expected
+    default = infer_session(session, DEFAULT_MODEL, engine).to_json()
+    assert bayesteach.infer(session, engine=engine).to_json() == default
 
 
 def test_infer_passes_engine_options() -> None:
@@ -156,5 +159,5 @@ def test_infer_passes_engine_options() -> None:
 
 
 def test_infer_unknown_model_lists_valid() -> None:
-    with pytest.raises(KeyError, match="unknown model 'nosuch'; valid: woodward2009"):
+    with pytest.raises(KeyError, match="unknown model 'nosuch'; valid: .*woodward2009"):
         bayesteach.infer(PAPER_SESSION, model="nosuch")

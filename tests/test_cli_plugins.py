@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from bayesteach.cli import main
+from bayesteach.models import DEFAULT_MODEL
 from bayesteach.session import read_session
 
 PAPER_SESSION = Path(__file__).resolve().parents[1] / "examples" / "paper_session.jsonl"
@@ -102,22 +103,26 @@ def test_simulate_model_by_import_path_is_passed_through(plugin, tmp_path, capsy
                  "--out", str(out), "--json"]) == 0
     by_path = json.loads(capsys.readouterr().out)
     assert read_session(out).header.meta["model"] == path
+    assert main([*SIM, "--teacher", f"{plugin}:NearBall1", "--model", "woodward2009",
+                 "--out", str(tmp_path / "w.jsonl"), "--json"]) == 0
+    by_name = json.loads(capsys.readouterr().out)
     assert main([*SIM, "--teacher", f"{plugin}:NearBall1", "--out", str(tmp_path / "d.jsonl"),
                  "--json"]) == 0
-    by_name = json.loads(capsys.readouterr().out)
-    assert read_session(tmp_path / "d.jsonl").header.meta["model"] == "woodward2009"
+    capsys.readouterr()
+    assert read_session(tmp_path / "d.jsonl").header.meta["model"] == DEFAULT_MODEL
     assert by_path["learned"] == by_name["learned"]
 
 
 def test_infer_model_by_import_path(plugin, capsys) -> None:
     assert main(["infer", str(PAPER_SESSION), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["model"] == DEFAULT_MODEL
+    assert main(["infer", str(PAPER_SESSION), "--json", "--model", "woodward2009"]) == 0
     default = json.loads(capsys.readouterr().out)
     assert main(["infer", str(PAPER_SESSION), "--json", "--model",
                  "bayesteach.models:Woodward2009"]) == 0
     by_class = json.loads(capsys.readouterr().out)
     assert main(["infer", str(PAPER_SESSION), "--json", "--model", f"{plugin}:paper_model"]) == 0
     by_factory = json.loads(capsys.readouterr().out)
-    assert default["model"] == "woodward2009"
     assert by_factory["model"] == f"{plugin}:paper_model"
     for other in (by_class, by_factory):
         assert other["signals"] == default["signals"]
@@ -142,8 +147,11 @@ def test_bad_teacher_attribute(plugin, tmp_path, capsys) -> None:
 
 def test_unknown_teacher_name_lists_valid(tmp_path, capsys) -> None:
     assert main([*SIM, "--teacher", "lazy", "--out", str(tmp_path / "s.jsonl")]) == 2
-    msg = _one_line_error(capsys, "simulate")
-    assert "--teacher: unknown teacher 'lazy'; valid: final-only, noisy, shaping" in msg
+    from bayesteach.teaching import TEACHERS
+
+    assert _one_line_error(capsys, "simulate") == (
+        f"bayesteach simulate: --teacher: unknown teacher 'lazy'; valid: "
+        f"{', '.join(sorted(TEACHERS))}, or an import path package.module:Name")
 
 
 @pytest.mark.parametrize("command", ["infer", "simulate", "demo"])
@@ -151,10 +159,12 @@ def test_unknown_model(command, tmp_path, capsys) -> None:
     argv = {"infer": ["infer", str(PAPER_SESSION)],
             "simulate": [*SIM, "--out", str(tmp_path / "s.jsonl")],
             "demo": ["demo", "--quiet", "--no-store", "--out", str(tmp_path / "out")]}[command]
+    from bayesteach.models import MODELS
+
     assert main([*argv, "--model", "nosuch"]) == 2
     assert _one_line_error(capsys, command) == (
-        f"bayesteach {command}: --model: unknown model 'nosuch'; valid: woodward2009, "
-        "or an import path package.module:Name")
+        f"bayesteach {command}: --model: unknown model 'nosuch'; valid: "
+        f"{', '.join(sorted(MODELS))}, or an import path package.module:Name")
     assert not (tmp_path / "s.jsonl").exists() and not (tmp_path / "out").exists()
 
 
@@ -167,5 +177,5 @@ def test_help_names_the_defaults(capsys) -> None:
     with pytest.raises(SystemExit):
         main(["simulate", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "package.module:Name" in text and "(default: woodward2009)" in text
+    assert "package.module:Name" in text and f"(default: {DEFAULT_MODEL})" in text
     assert "(default: shaping)" in text

@@ -114,4 +114,4 @@ def test_project_registries_accept_import_paths() -> None:
     assert MODELS["bayesteach.models:Woodward2009"] is Woodward2009
     assert TEACHERS["bayesteach.teaching.teachers:ShapingTeacher"] is ShapingTeacher
     assert ENGINES["bayesteach.inference:ENGINES"] is ENGINES   # anything importable
-    assert set(SELECTORS) == {"sample"}
+    assert SELECTORS["bayesteach.teaching.actions:SampleSelector"] is SELECTORS["sample"]
