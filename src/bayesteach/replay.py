@@ -13,7 +13,7 @@ from typing import Any
 
 from .inference import ENGINES, Engine, InconsistentEvidence, Posterior
 from .models import MODELS, LearnedTask
-from .session import Session
+from .session import Session, SignalEvent, StateEvent
 
 __all__ = ["SignalReport", "InferenceReport", "make_model", "make_engine", "infer_session",
            "signal_report"]
@@ -109,13 +109,19 @@ def infer_session(
     known = getattr(model, "signal_kinds", frozenset({"reward"}))
     reports: list[SignalReport] = []
     skipped: dict[str, int] = {}
-    for ev in session.signals(kind=None):
+    for ev in session.events:
+        if isinstance(ev, StateEvent):
+            # the watched trajectory, exactly as the live loop fed it (models that read it)
+            engine.watch(ev)
+            continue
+        if not isinstance(ev, SignalEvent):
+            continue
         if ev.kind not in known:
             skipped[ev.kind] = skipped.get(ev.kind, 0) + 1
             continue
         index = len(reports) + 1
         try:
-            engine.update(ev.snapshot)
+            engine.update(ev)
         except InconsistentEvidence as exc:
             rep = SignalReport(signal=index, t=ev.t, accepted=False, reason=str(exc))
         else:

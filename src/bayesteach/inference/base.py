@@ -47,6 +47,38 @@ class Engine(ABC):
         self.n_signals = 0
         self.log_evidence = 0.0
 
+    @property
+    def watches(self) -> bool:
+        """Whether the model takes evidence from the watched trajectory (see :meth:`watch`)."""
+        return callable(getattr(self.model, "prepare_watch", None))
+
+    def watch(self, observation: Any) -> None:
+        """Reweight by evidence that adds no latent type: a watched state between signals.
+
+        The model's ``prepare_watch(context, observation)`` returns a step (or ``None``: no
+        evidence), ``log_watch(step, static, key)`` its log factor by static hypothesis and
+        merge key, and ``accept_watch(context, step)`` advances the context. Like
+        :meth:`update` it is atomic: evidence every hypothesis rules out raises
+        :class:`InconsistentEvidence` and changes nothing. A model without ``prepare_watch``
+        takes no such evidence and this does nothing (filterpy's predict/update split:
+        this is an update with no new hidden variable).
+        """
+        if not self.watches:
+            return
+        step = self.model.prepare_watch(self.context, observation)
+        if step is None:
+            return
+        proposal, log_norm = self._propose_watch(step)
+        self._commit_watch(proposal)
+        self.model.accept_watch(self.context, step)
+        self.log_evidence += log_norm
+
+    def _propose_watch(self, step: Any) -> tuple[Any, float]:
+        raise NotImplementedError(f"engine {self.name!r} cannot take trajectory evidence")
+
+    def _commit_watch(self, proposal: Any) -> None:
+        raise NotImplementedError(f"engine {self.name!r} cannot take trajectory evidence")
+
     def update(self, observation: Any) -> None:
         """Incorporate one signal observed with ``observation`` (model.md, Eq. 5)."""
         step = self.model.prepare(self.context, observation)

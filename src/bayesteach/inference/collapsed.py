@@ -95,6 +95,26 @@ class CollapsedEngine(Engine):
         self._open[m][self._live] = open_f
         self._log_w, self._live, self._latest = new, new_live, latest
 
+    def _propose_watch(self, step: Any) -> tuple[Any, float]:
+        # w'[s, k] = w[s, k] * watch(s, k): a reweighting, the table keeps its shape
+        live, n_k = self._live, self._log_w.shape[1]
+        keys = np.arange(n_k) if self.model.absorbing_type is not None else np.zeros(1, int)
+        new = self._log_w + self.model.log_watch(step, live[:, None], keys[None, :])
+        row_top = new.max(axis=1)
+        top = row_top.max()
+        if not np.isfinite(top):
+            raise InconsistentEvidence(self.n_signals, "the watched trajectory rules out "
+                                       "every hypothesis")
+        keep = row_top > -np.inf
+        if not keep.all():
+            new, live = new[keep], live[keep]
+        lse = top + float(np.log(exp_below(new, top).sum()))
+        new -= lse
+        return (new, live), lse
+
+    def _commit_watch(self, proposal: Any) -> None:
+        self._log_w, self._live = proposal
+
     def posterior(self) -> _CollapsedPosterior:
         return _CollapsedPosterior(self)
 

@@ -95,6 +95,14 @@ class EnumerateEngine(Engine):
     def _commit(self, proposal: Any) -> None:
         self._log_w, self._static, self._history = proposal
 
+    def _propose_watch(self, step: Any) -> tuple[Any, float]:
+        key = first_occurrence_key(self._history, self.model.absorbing_type)
+        new = self._log_w + self.model.log_watch(step, self._static, key)
+        return normalise_log(new, self.n_signals)
+
+    def _commit_watch(self, proposal: Any) -> None:
+        self._log_w = proposal
+
     @property
     def size(self) -> int:
         """Number of entries in the posterior vector, ``S * T**m``."""

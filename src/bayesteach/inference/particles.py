@@ -796,6 +796,25 @@ class ParticleEngine(Engine):
         self._history.append(types, idx)
         self.n_resampled += idx is not None
 
+    def _propose_watch(self, step: Any) -> tuple[Any, float]:
+        # reweighting only: no type is drawn; resampling waits for the next signal
+        m = self.n_signals
+        if self.rao_blackwellised:
+            new = self._log_v + self.model.log_watch(step, self._all_s[None, :],
+                                                     self._key[:, None])
+        else:
+            new = self._log_w + self.model.log_watch(step, self._static, self._key)
+        lse = float(logsumexp(new))
+        if not np.isfinite(lse):
+            raise InconsistentEvidence(m, "the watched trajectory rules out every particle")
+        return new - lse, lse
+
+    def _commit_watch(self, proposal: Any) -> None:
+        if self.rao_blackwellised:
+            self._log_v = proposal
+        else:
+            self._log_w = proposal
+
     def posterior(self) -> ParticlePosterior:
         return ParticlePosterior(self)
 

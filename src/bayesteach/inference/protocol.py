@@ -29,6 +29,21 @@ The model keeps what it needs of past accepted signals in a *context* that it cr
 (:meth:`TaskModel.start`) and advances (:meth:`TaskModel.accept`); engines hold it but never
 look inside. ``prepare`` does all per-signal precomputation and must not change the context,
 so a rejected signal (inconsistent evidence) leaves no trace.
+
+**Trajectory evidence (optional).** A model may also read what happens *between* signals
+(the watched trajectory: e.g. the teacher stayed silent while the robot did something worth
+rewarding). Such evidence reweights hypotheses and adds no latent type. A model that takes
+it defines three more methods, used by :meth:`Engine.watch`:
+
+``prepare_watch(context, observation)``
+    the step for one watched observation (``None``: nothing to weigh); must not change the
+    context.
+``log_watch(step, static, key)``
+    broadcast ``(static, key)`` log factor, ``key`` the merge key (0: no absorbing signal).
+    For ``collapsed`` to stay exact the factor may depend on the type history only through
+    the merge key, the same promise the signal factors make.
+``accept_watch(context, step)``
+    advance the context (in place).
 """
 
 from __future__ import annotations

@@ -1,12 +1,17 @@
 """Task models: what hypotheses exist and how signals depend on them."""
 
 from ..registry import Registry
-from .woodward2009 import LearnedTask, Woodward2009, Woodward2009Params
+from .base import LearnedTask, describe_task
+from .progress import Progress, ProgressParams
+from .woodward2009 import Woodward2009, Woodward2009Params
 
-__all__ = ["DEFAULT_MODEL", "MODELS", "LearnedTask", "Woodward2009", "Woodward2009Params"]
+__all__ = [
+    "DEFAULT_MODEL", "MODELS", "LearnedTask", "Progress", "ProgressParams", "Woodward2009",
+    "Woodward2009Params", "describe_task",
+]
 
-#: models by name: ``MODELS["woodward2009"](params)``
-MODELS: Registry[type] = Registry("model", {"woodward2009": Woodward2009})
+#: models by name: ``MODELS["progress"].for_balls(3)``
+MODELS: Registry[type] = Registry("model", {"progress": Progress, "woodward2009": Woodward2009})
 
 #: the model every command uses unless told otherwise
 DEFAULT_MODEL = "woodward2009"

@@ -22,6 +22,7 @@ from scipy.stats import truncnorm
 from ..geometry import separations, wrap_angle
 from ..inference.posterior import Posterior
 from ..snapshot import Snapshot
+from .base import LearnedTask
 
 __all__ = ["Woodward2009", "Woodward2009Params", "LearnedTask", "Prediction", "ramp"]
 
@@ -100,16 +101,6 @@ class Woodward2009Params:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.distance_step_mm < 0:
             raise ValueError(f"distance_step_mm must be >= 0, got {self.distance_step_mm}")
-
-
-@dataclass(frozen=True)
-class LearnedTask:
-    """The task as model.md ("The learned task") defines it."""
-
-    mov: int
-    wrt: int
-    distance_mm: float | None
-    probability: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,6 +186,7 @@ class Woodward2009:
     type_names = TYPE_NAMES
     absorbing_type = FINAL
     signal_kinds = frozenset({"reward"})
+    default_selector = "sample"
 
     def __init__(self, params: Woodward2009Params | None = None) -> None:
         self.params = params if params is not None else Woodward2009Params()
@@ -225,6 +217,7 @@ class Woodward2009:
 
     # ---- context --------------------------------------------------------------------------
     def start(self, observation: Snapshot) -> Context:
+        observation = getattr(observation, "snapshot", observation)  # an event holding one
         self._check(observation)
         b, s = self.n_balls, self.static_values.shape[0]
         return Context(prev=Features.of(observation), mean=np.empty((b, 16)),
@@ -236,6 +229,7 @@ class Woodward2009:
         Per-ball quantities are computed once as ``(B+1,)`` vectors and gathered by
         hypothesis; H_{i-1} and H_i are scalars, so the branches on them are taken once.
         """
+        observation = getattr(observation, "snapshot", observation)  # an event holding one
         self._check(observation)
         p, prev, cur = self.params, context.prev, Features.of(observation)
         mov, wrt, b = self._mov, self._wrt, self.n_balls

@@ -1,8 +1,18 @@
-"""Autonomous action selection during teaching (paper VI.J; model.md "Action selection").
+"""Autonomous action selection during teaching.
 
 A *selector* turns the current posterior into a plan: a short sequence of controller goals
-that moves the world to the state where the robot expects its next reward. Selectors are
-picked by name from :data:`SELECTORS`; ``sample`` is the paper's.
+for the robot until its next decision. Selectors are picked by name from :data:`SELECTORS`:
+
+``sample``
+    the paper's (VI.J; model.md "Action selection"): sample a hypothesis and the next signal
+    from the posterior, drive the world there. Needs a model with ``sample_next``.
+``info``
+    the most expected information per second about the task (docs/progress-model.md,
+    section 7): the model proposes candidate behaviours and, for each, the probability of a
+    press under every hypothesis; the selector scores the mutual information between the task
+    and the press / silence outcome (APReL), per second, with a bonus for acting out the most
+    probable task. Works with any model that provides ``behaviours`` and
+    ``press_log_silence`` (the predicted press rate) and ``task_index``.
 """
 
 from __future__ import annotations
@@ -19,17 +29,19 @@ from ..registry import Registry
 from ..snapshot import Snapshot
 from ..world.controller import Approach, Face, Goal, Hold
 
-__all__ = ["Plan", "Selector", "SampleSelector", "SELECTORS", "goals_for"]
+__all__ = ["InfoSelector", "Plan", "Selector", "SampleSelector", "SELECTORS", "goals_for",
+           "press_information"]
 
 
 @dataclass(frozen=True)
 class Plan:
-    """What the robot does until the next reward (or until it has waited 3 s)."""
+    """What the robot does until the next reward or until it has waited ``wait_s``."""
 
     goals: tuple[Goal, ...]
-    static: int                  # the posterior sample's static hypothesis
-    key: int                     # ... and its merge key (first final signal, 0 if none)
-    prediction: Prediction       # the sampled next signal the goals aim for
+    label: str                   # what the robot is doing, in words (logs, the page)
+    wait_s: float | None = None  # hold this long after the last goal (None: the loop's)
+    prediction: Prediction | None = None  # sample: the sampled next signal aimed for
+    showing: bool = False        # acting out a task the model is confident of
 
 
 class Selector(Protocol):
@@ -74,8 +86,81 @@ class SampleSelector:
         static = int(smp.static[0])
         key = int(first_occurrence_key(smp.types, model.absorbing_type)[0])
         pred = model.sample_next(static, key, context, rng)
-        return Plan(goals=goals_for(pred, snap), static=static, key=key, prediction=pred)
+        return Plan(goals=goals_for(pred, snap), label=pred.type_name, prediction=pred)
 
 
-#: action selectors by name: ``SELECTORS["sample"]()``
-SELECTORS: Registry[type] = Registry("action selector", {"sample": SampleSelector})
+def binary_entropy(p: np.ndarray) -> np.ndarray:
+    """Entropy in nats of Bernoulli(p), elementwise; 0 at p = 0 and p = 1."""
+    p = np.clip(p, 0.0, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = -(p * np.log(p) + (1 - p) * np.log1p(-p))
+    return np.nan_to_num(h, nan=0.0)
+
+
+def press_information(weights: np.ndarray, p_press: np.ndarray, task: np.ndarray) -> float:
+    """Mutual information (nats) between the task and "press / silence".
+
+    ``I(task; Y) = H(Y) - sum_task P(task) H(Y | task)``, the teacher's habits marginalised
+    within each task: ``P(Y = 1 | task) = sum_h P(h | task) P(Y = 1 | task, h)``.
+
+    Parameters
+    ----------
+    weights : (S,) ndarray, posterior probabilities of the static hypotheses
+    p_press : (S,) ndarray, P(at least one press | hypothesis)
+    task : (S,) ndarray of int, the task each hypothesis belongs to
+    """
+    n = int(task.max()) + 1
+    w_task = np.bincount(task, weights=weights, minlength=n)
+    p_task = np.bincount(task, weights=weights * p_press, minlength=n)
+    live = w_task > 0
+    p_cond = np.where(live, p_task / np.where(live, w_task, 1.0), 0.0)
+    total = float(w_task.sum())
+    return float(binary_entropy(np.array(p_task.sum() / total))
+                 - (w_task * binary_entropy(p_cond)).sum() / total)
+
+
+class InfoSelector:
+    """Most expected information per second about the task, with the best guess shown.
+
+    Each candidate behaviour ``b`` (from ``model.behaviours``) is scored
+    ``I(task; press during b) / duration(b)``; the model's own proposal of acting out its
+    most probable task gets ``(1 + exploit_bonus)`` times its score, so the teacher sees
+    progress to reward. When the model is confident it shows the task (``Plan.showing``).
+    """
+
+    name = "info"
+
+    def __init__(self, exploit_bonus: float = 0.5) -> None:
+        if not (isinstance(exploit_bonus, int | float) and exploit_bonus >= 0):
+            raise ValueError(f"exploit_bonus must be a number >= 0, got {exploit_bonus!r}")
+        self.exploit_bonus = float(exploit_bonus)
+        self.last_scores: list[tuple[str, float]] = []
+
+    def select(self, posterior: Posterior, model: Any, context: Any, snap: Snapshot,
+               rng: np.random.Generator) -> Plan:
+        options = model.behaviours(posterior, context, snap)
+        if not options:
+            return Plan(goals=(), label="wait")
+        lt = model.learned_task(posterior, context)
+        if lt.confident:
+            show = next((b for b in options if b.exploit), None)
+            if show is not None:
+                return Plan(goals=show.goals, label=f"showing: {show.label}",
+                            wait_s=show.wait_s, showing=True)
+        w = posterior.static_probs()
+        task = model.task_index
+        scores = []
+        for b in options:
+            p_press = -np.expm1(model.press_log_silence(context, b))
+            gain = press_information(w, p_press, task) / max(b.duration_s, 0.5)
+            scores.append(gain * (1.0 + self.exploit_bonus) if b.exploit else gain)
+        scores_a = np.asarray(scores)
+        best = np.flatnonzero(scores_a >= scores_a.max() * (1 - 1e-12))
+        pick = options[int(best[0]) if best.size == 1 else int(rng.choice(best))]
+        self.last_scores = [(b.label, float(x)) for b, x in zip(options, scores_a, strict=True)]
+        return Plan(goals=pick.goals, label=pick.label, wait_s=pick.wait_s)
+
+
+#: action selectors by name: ``SELECTORS["info"]()``
+SELECTORS: Registry[type] = Registry("action selector",
+                                     {"info": InfoSelector, "sample": SampleSelector})

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..geometry import separations
 from ..inference import InconsistentEvidence
-from ..models import LearnedTask
+from ..models import MODELS, LearnedTask
 from ..replay import SignalReport, make_engine, make_model, signal_report
 from ..session import EndEvent, Event, Header, Session, SignalEvent, StateEvent
 from ..snapshot import Snapshot
@@ -88,10 +88,12 @@ class GoalFollower:
         self.goals: tuple = ()
         self.start((), 0.0)
 
-    def start(self, goals: tuple, t: float) -> None:
-        """Follow ``goals`` from time ``t``."""
+    def start(self, goals: tuple, t: float, wait_s: float | None = None) -> None:
+        """Follow ``goals`` from time ``t``; re-plan ``wait_s`` after the last (default:
+        ``params.replan_wait_s``)."""
         self.goals, self.index = tuple(goals), 0
         self.goal_since = self.waiting_since = t
+        self.wait_s = self.params.replan_wait_s if wait_s is None else wait_s
 
     def step(self, world: WorldState) -> tuple[WorldState, bool]:
         """The world one step later, and whether the robot should re-plan now."""
@@ -109,7 +111,7 @@ class GoalFollower:
                 log.debug("goal %s %s at t=%.2f: re-planning", self.goals[self.index],
                           status.value, t)
                 action, replan = STOP, True
-        elif t - self.waiting_since >= p.replan_wait_s:
+        elif t - self.waiting_since >= self.wait_s:
             replan = True
         if action is STOP and world.speed == 0.0 and world.turn_rate == 0.0:
             # at rest and told to stay: the physics would return the same world
@@ -144,7 +146,7 @@ class TeachingLoop:
 
     def __init__(self, world: WorldState, world_params: WorldParams, rng: np.random.Generator,
                  *, model: str = "woodward2009", engine: str = "collapsed",
-                 engine_options: dict[str, Any] | None = None, selector: str = "sample",
+                 engine_options: dict[str, Any] | None = None, selector: str | None = None,
                  camera_rng: np.random.Generator | None = None,
                  params: LoopParams | None = None, meta: dict[str, Any] | None = None,
                  sink: Callable[[Header, Event], None] | None = None) -> None:
@@ -155,7 +157,9 @@ class TeachingLoop:
         self.world = world
         self.start_world = world
         self.model = make_model(model, world_params.n_balls)
-        self.selector = SELECTORS[selector]()
+        # None: the model's own choice (woodward2009: the paper's "sample"; progress: "info")
+        self.selector = SELECTORS[selector or getattr(self.model, "default_selector",
+                                                      "sample")]()
         self.header = Header(balls=tuple(range(1, world_params.n_balls + 1)),
                              room=(world_params.room_width, world_params.room_height),
                              meta=dict(meta or {}))
@@ -191,11 +195,11 @@ class TeachingLoop:
 
     def press(self, kind: str = "reward") -> SignalReport:
         """A reward arrives now: record it, update the posterior, re-plan (VI.J)."""
-        snap = self.snapshot()
-        self._record(SignalEvent(self.t, kind, snap))
+        event = SignalEvent(self.t, kind, self.snapshot())
+        self._record(event)
         index = len(self.reports) + 1
         try:
-            self.engine.update(snap)
+            self.engine.update(event)
         except InconsistentEvidence as exc:
             rep = SignalReport(signal=index, t=self.t, accepted=False, reason=str(exc))
         else:
@@ -259,13 +263,15 @@ class TeachingLoop:
         self.events.append(event)
         if self._sink is not None:
             self._sink(self.header, event)
+        if isinstance(event, StateEvent):
+            # the watched trajectory: replay feeds the engine these same events in order
+            self.engine.watch(event)
 
     def _replan(self) -> None:
         self.plan = self.selector.select(self.engine.posterior(), self.model,
                                          self.engine.context, self.snapshot(), self.rng)
-        self._follow.start(self.plan.goals, self.t)
-        log.debug("t=%.2f plan %s (%s)", self.t, self.plan.goals,
-                  self.plan.prediction.type_name)
+        self._follow.start(self.plan.goals, self.t, self.plan.wait_s)
+        log.debug("t=%.2f plan %s (%s)", self.t, self.plan.goals, self.plan.label)
 
 
 class StoreSink:
@@ -325,7 +331,7 @@ class SimulationResult:
 def simulate(task: Task, teacher: Teacher, seed: int, *,
              world_params: WorldParams | None = None, world: WorldState | None = None,
              model: str = "woodward2009", engine: str = "collapsed",
-             selector: str = "sample", params: LoopParams | None = None,
+             selector: str | None = None, params: LoopParams | None = None,
              sink: Callable[[Header, Event], None] | None = None,
              on_signal: Callable[[TeachingLoop, SignalReport], None] | None = None,
              meta: dict[str, Any] | None = None) -> SimulationResult:
@@ -343,6 +349,8 @@ def simulate(task: Task, teacher: Teacher, seed: int, *,
         world = initial(wp, np.random.default_rng(s_layout))
     camera = np.random.default_rng(s_camera) if (wp.camera_noise_mm or wp.camera_noise_rad) \
         else None
+    if selector is None:
+        selector = getattr(MODELS[model], "default_selector", "sample")
     info = {"teacher": teacher.name, "seed": seed, "model": model, "engine": engine,
             "selector": selector,
             "task": {"mov": task.mov, "wrt": task.wrt, "distance_mm": task.distance_mm}}

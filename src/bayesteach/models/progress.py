@@ -1,0 +1,549 @@
+"""The ``progress`` model: presses and silences of a teacher who shapes (docs/progress-model.md).
+
+Static hypotheses are the rows of the product grid (task) x (teacher habits):
+task = (Mov, WRT, target separation d), habits = (silence rate mu, mistake rate, style,
+reaction delay). No per-signal type is absorbing (``absorbing_type = None``): every factor
+depends on the static hypothesis only, so the ``collapsed`` engine is exact with one weight
+per row. Presses enter through :meth:`prepare` / :meth:`log_open` (the rate of the press
+process at the press, split by cause: the press's hidden meaning), the watched trajectory
+through :meth:`prepare_watch` / :meth:`log_watch` (the integrated rate between two state
+events: silence is evidence).
+
+All per-task work is done on ``(NT,)`` arrays (NT = pairs x separations), all per-hypothesis
+work on one ``(NT, mu, mistakes, style, delay)`` broadcast; no loop over hypotheses.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+from scipy.special import ndtr
+
+from ..geometry import separations, wrap_angle
+from ..inference.posterior import Posterior
+from ..snapshot import Snapshot
+from .base import LearnedTask, describe_task
+
+__all__ = ["Progress", "ProgressParams", "Occasions", "KINDS", "TYPE_NAMES"]
+
+#: what a press can reward (section 3); the press types add mistake and repeat (section 4)
+KINDS = ("facing", "progress", "capture", "target")
+TYPE_NAMES = ("mistake", *KINDS, "repeat")
+MISTAKE, REPEAT = 0, 5
+#: occasion columns: point events (facing, capture, arrival at the target) and rates
+#: (progress per ``progress_mm`` of progress, dwelling per ``target_repeat_s`` at the target)
+FACING, PROGRESS, CAPTURE, ARRIVE, DWELL = range(5)
+N_OCC = 5
+POINT = np.array([True, False, True, True, False])
+KIND_OF_OCC = np.array([0, 1, 2, 3, 3])     # occasion column -> index into KINDS
+REACH, PLACE, OTHER = 1, 2, 0          # stages (section 3)
+
+
+def _tuple_of_floats(name: str, v: Any, lo: float, hi: float) -> tuple[float, ...]:
+    if not isinstance(v, tuple) or not v:
+        raise ValueError(f"{name} must be a non-empty tuple, got {v!r}")
+    for x in v:
+        if isinstance(x, bool) or not isinstance(x, int | float) or not lo <= x <= hi:
+            raise ValueError(f"{name} entries must be numbers in [{lo}, {hi}], got {x!r}")
+    return tuple(float(x) for x in v)
+
+
+@dataclass(frozen=True)
+class ProgressParams:
+    """Every number of docs/progress-model.md (mm, s, degrees). Validated in one place."""
+
+    n_balls: int = 3
+    # section 2: the grids of the hidden variables and their priors
+    sep_min_mm: float = 100.0
+    sep_max_mm: float = 1600.0
+    sep_step_mm: float = 25.0
+    silence: tuple[float, ...] = (0.15, 0.4, 0.7)
+    silence_prior: tuple[float, ...] = (0.35, 0.4, 0.25)
+    mistakes_per_s: tuple[float, ...] = (0.005, 0.02, 0.06)
+    mistakes_prior: tuple[float, ...] = (0.3, 0.4, 0.3)
+    style_names: tuple[str, ...] = ("shaper", "steps", "goal")
+    #: per style, the weight w of each occasion kind (facing, progress, capture, target)
+    style_weights: tuple[tuple[float, ...], ...] = (
+        (0.6, 0.8, 0.9, 0.95), (0.0, 0.0, 0.9, 0.95), (0.0, 0.0, 0.0, 0.95))
+    style_prior: tuple[float, ...] = (0.55, 0.25, 0.2)
+    delay_median_s: tuple[float, ...] = (0.45, 1.0)
+    delay_prior: tuple[float, ...] = (0.65, 0.35)
+    delay_sigma: float = 0.45
+    delay_min_s: float = 0.1
+    delay_max_s: float = 4.0
+    # section 3: occasions
+    face_on_deg: float = 20.0
+    face_off_deg: float = 35.0
+    face_gap_s: float = 6.0
+    progress_mm: float = 150.0
+    target_mm: float = 40.0
+    target_exit_mm: float = 55.0
+    target_repeat_s: float = 5.0
+    # section 4: a press this soon after the previous counted one is the same press
+    double_tap_s: float = 0.5
+    # section 5: confidence
+    confident_odds: float = 20.0
+    confident_within_mm: float = 50.0
+    confident_mass: float = 0.9
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_balls, bool) or not isinstance(self.n_balls, int) \
+                or self.n_balls < 2:
+            raise ValueError(f"n_balls must be an int >= 2, got {self.n_balls!r}")
+        grids = {"silence": (0.0, 0.99), "silence_prior": (0.0, 1.0),
+                 "mistakes_per_s": (1e-6, 10.0), "mistakes_prior": (0.0, 1.0),
+                 "style_prior": (0.0, 1.0), "delay_median_s": (0.05, 10.0),
+                 "delay_prior": (0.0, 1.0)}
+        for name, (lo, hi) in grids.items():
+            object.__setattr__(self, name, _tuple_of_floats(name, getattr(self, name), lo, hi))
+        for grid, prior in (("silence", "silence_prior"), ("mistakes_per_s", "mistakes_prior"),
+                            ("style_names", "style_prior"), ("delay_median_s", "delay_prior")):
+            if len(getattr(self, grid)) != len(getattr(self, prior)):
+                raise ValueError(f"{prior} must have one entry per value of {grid}")
+            if not math.isclose(sum(getattr(self, prior)), 1.0, abs_tol=1e-9):
+                raise ValueError(f"{prior} must sum to 1, got {getattr(self, prior)}")
+        if len(self.style_weights) != len(self.style_names):
+            raise ValueError("style_weights must have one row per style")
+        for row in self.style_weights:
+            _tuple_of_floats("style_weights row", tuple(row), 0.0, 0.999)
+            if len(row) != len(KINDS):
+                raise ValueError(f"each style_weights row needs {len(KINDS)} weights {KINDS}")
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{f.name} must be a positive finite number, got {v!r}")
+        if not self.sep_min_mm < self.sep_max_mm:
+            raise ValueError("need sep_min_mm < sep_max_mm")
+        if not self.delay_min_s < self.delay_max_s:
+            raise ValueError("need delay_min_s < delay_max_s")
+        if not self.face_on_deg < self.face_off_deg:
+            raise ValueError("need face_on_deg < face_off_deg")
+        if not self.target_mm < self.target_exit_mm:
+            raise ValueError("need target_mm < target_exit_mm")
+
+
+@dataclass(frozen=True, eq=False)
+class Features:
+    """What the model reads off one snapshot; index 0 is the robot."""
+
+    sep: np.ndarray    # (B+1, B+1) dist(a, b); sep[0, j] = D(j)
+    theta: np.ndarray  # (B+1,) |Θ(j)| in radians, theta[0] = 0
+    held: int
+
+    @classmethod
+    def of(cls, snap: Any) -> Features:
+        sep = separations(snap)
+        rel = snap.balls - snap.robot[:2]
+        theta = np.zeros(sep.shape[0])
+        theta[1:] = np.abs(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - snap.robot[2]))
+        return cls(sep=sep, theta=theta, held=int(snap.held))
+
+
+@dataclass(eq=False)
+class Memory:
+    """Per-task state of the occasion detector (section 3), ``(NT,)`` arrays."""
+
+    stage: np.ndarray
+    q: np.ndarray
+    armed: np.ndarray
+    last_face: np.ndarray
+    at_target: np.ndarray
+
+    def copy(self) -> Memory:
+        return Memory(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+
+
+@dataclass(frozen=True, eq=False)
+class Occasions:
+    """Occasions at one state event: ``tasks[i]`` saw column ``kinds[i]``, size ``mags[i]``."""
+
+    t: float
+    tasks: np.ndarray
+    kinds: np.ndarray
+    mags: np.ndarray
+
+    @classmethod
+    def of(cls, t: float, occ: np.ndarray) -> Occasions:
+        tasks, kinds = np.nonzero(occ)
+        return cls(t, tasks, kinds, occ[tasks, kinds])
+
+
+@dataclass(eq=False)
+class Context:
+    """What the model keeps of the session (mutable; owned by one engine)."""
+
+    prev: Features
+    memory: Memory
+    t: float | None = None                  # time of the last watched state
+    recent: deque = field(default_factory=deque)   # Occasions within delay_max_s
+    last_press: float = -math.inf
+    m: int = 0
+
+
+@dataclass(frozen=True, eq=False)
+class WatchStep:
+    log_f: np.ndarray          # (S,) or (1,) log factor
+    t: float
+    features: Features
+    memory: Memory
+    found: Occasions
+
+
+@dataclass(frozen=True, eq=False)
+class PressStep:
+    open: np.ndarray           # (S, T) log factors by press type
+    t: float
+    counted: bool              # False for a double tap (type "repeat")
+
+
+class Progress:
+    """The ``progress`` task model (docs/progress-model.md). Implements ``TaskModel``.
+
+    Parameters
+    ----------
+    params : ProgressParams, optional
+    """
+
+    name = "progress"
+    static_names = ("mov", "wrt", "separation", "silence", "mistakes", "style", "delay")
+    #: the static variables that make up the task (the rest are the teacher's habits)
+    task_names = ("mov", "wrt", "separation")
+    type_names = TYPE_NAMES
+    absorbing_type = None
+    signal_kinds = frozenset({"reward"})
+    default_selector = "info"
+
+    def __init__(self, params: ProgressParams | None = None) -> None:
+        self.params = p = params if params is not None else ProgressParams()
+        b = p.n_balls
+        pairs = np.array([(m, w) for m in range(b + 1) for w in range(1, b + 1) if m != w])
+        n_sep = int(math.floor((p.sep_max_mm - p.sep_min_mm) / p.sep_step_mm + 1e-9)) + 1
+        self.separations = p.sep_min_mm + p.sep_step_mm * np.arange(n_sep)
+        # tasks: pair-major, then separation
+        self.mov_t = np.repeat(pairs[:, 0], n_sep)
+        self.wrt_t = np.repeat(pairs[:, 1], n_sep)
+        self.sep_t = np.tile(self.separations, len(pairs))
+        self.n_tasks = self.mov_t.size
+        self.n_pairs = len(pairs)
+        self.pairs = pairs
+        self.habit_shape = (len(p.silence), len(p.mistakes_per_s), len(p.style_names),
+                            len(p.delay_median_s))
+        self.n_habits = int(np.prod(self.habit_shape))
+        idx = np.indices((self.n_tasks, *self.habit_shape)).reshape(5, -1)
+        t_i, mu_i, eps_i, sty_i, del_i = idx
+        self.static_values = np.stack([
+            self.mov_t[t_i], self.wrt_t[t_i], np.rint(self.sep_t[t_i]).astype(np.int64),
+            np.rint(np.asarray(p.silence)[mu_i] * 100).astype(np.int64),
+            np.rint(np.asarray(p.mistakes_per_s)[eps_i] * 1000).astype(np.int64),
+            sty_i, np.rint(np.asarray(p.delay_median_s)[del_i] * 1000).astype(np.int64),
+        ], axis=1)
+        self.task_of = t_i
+        # c[mu, style, column]: a point occasion meets silence w.p. 1 - (1 - mu) w
+        # (c = -log(1 - (1 - mu) w)); a rate column expects (1 - mu) w presses per unit
+        mu = np.asarray(p.silence)[:, None, None]
+        w = np.asarray(p.style_weights)[None, :, KIND_OF_OCC]
+        self._c = np.where(POINT, -np.log1p(-(1.0 - mu) * w), (1.0 - mu) * w)  # (MU, STY, O)
+        self._eps = np.asarray(p.mistakes_per_s)                        # (EPS,)
+        lo = self._lognorm_cdf(np.float64(p.delay_min_s))
+        hi = self._lognorm_cdf(np.float64(p.delay_max_s))
+        self._cdf_lo, self._cdf_mass = lo, hi - lo                      # (D,)
+        self._log_prior = self._make_log_prior()
+        self._face_on = math.radians(p.face_on_deg)
+        self._face_off = math.radians(p.face_off_deg)
+
+    @classmethod
+    def for_balls(cls, n_balls: int) -> Progress:
+        return cls(ProgressParams(n_balls=n_balls))
+
+    @property
+    def n_balls(self) -> int:
+        return self.params.n_balls
+
+    def with_params(self, **changes: Any) -> Progress:
+        return Progress(replace(self.params, **changes))
+
+    # ---- prior (section 2) ----------------------------------------------------------------
+    def _make_log_prior(self) -> np.ndarray:
+        p = self.params
+        parts = [np.full(self.n_tasks, 1.0 / self.n_tasks), np.asarray(p.silence_prior),
+                 np.asarray(p.mistakes_prior), np.asarray(p.style_prior),
+                 np.asarray(p.delay_prior)]
+        prior = parts[0]
+        for q in parts[1:]:
+            prior = np.multiply.outer(prior, q)
+        with np.errstate(divide="ignore"):
+            return np.log(prior.ravel())
+
+    def log_prior(self) -> np.ndarray:
+        return self._log_prior.copy()
+
+    # ---- reaction delay (section 4) -------------------------------------------------------
+    def _lognorm_cdf(self, tau: np.ndarray) -> np.ndarray:
+        """``(..., D)`` untruncated lognormal CDF at ``tau[..., None]`` for each delay."""
+        med = np.asarray(self.params.delay_median_s)
+        tau = np.asarray(tau, dtype=np.float64)
+        with np.errstate(divide="ignore"):
+            z = (np.log(np.maximum(tau, 0.0))[..., None] - np.log(med)) / self.params.delay_sigma
+        return ndtr(z)
+
+    def delay_cdf(self, tau: np.ndarray) -> np.ndarray:
+        """``(..., D)`` CDF of the truncated delay on [delay_min_s, delay_max_s]."""
+        p = self.params
+        tau = np.clip(np.asarray(tau, dtype=np.float64), p.delay_min_s, p.delay_max_s)
+        return (self._lognorm_cdf(tau) - self._cdf_lo) / self._cdf_mass
+
+    def delay_pdf(self, tau: np.ndarray) -> np.ndarray:
+        """``(..., D)`` density of the truncated delay (0 outside the window)."""
+        p = self.params
+        tau = np.asarray(tau, dtype=np.float64)
+        inside = (tau >= p.delay_min_s) & (tau <= p.delay_max_s)
+        t = np.where(inside, tau, 1.0)[..., None]
+        med = np.asarray(p.delay_median_s)
+        z = (np.log(t) - np.log(med)) / p.delay_sigma
+        pdf = np.exp(-0.5 * z * z) / (t * p.delay_sigma * math.sqrt(2 * math.pi))
+        return np.where(inside[..., None], pdf / self._cdf_mass, 0.0)
+
+    # ---- occasions (section 3) ------------------------------------------------------------
+    def _stage_q(self, f: Features) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per task: stage, progress quantity q and the facing error (inf: no facing)."""
+        mov, wrt, sep = self.mov_t, self.wrt_t, self.sep_t
+        held = f.held
+        place = (mov == 0) | (mov == held)
+        reach = (mov >= 1) & (held != mov) & (held == 0)
+        stage = np.where(place, PLACE, np.where(reach, REACH, OTHER))
+        s_now = f.sep[mov, wrt]
+        q = np.where(place, np.abs(s_now - sep), f.sep[0, mov])
+        th_wrt = f.theta[wrt]
+        face_place = np.where(s_now > sep, th_wrt, math.pi - th_wrt)
+        err = np.where(reach, f.theta[mov], face_place)
+        err = np.where((stage == OTHER) | (place & (q <= self.params.target_mm)), np.inf, err)
+        return stage, q, err
+
+    def initial_memory(self, f: Features) -> Memory:
+        stage, q, err = self._stage_q(f)
+        return Memory(stage=stage, q=q, armed=err > self._face_on,
+                      last_face=np.full(self.n_tasks, -np.inf),
+                      at_target=(stage == PLACE) & (q <= self.params.target_mm))
+
+    def detect(self, mem: Memory, f: Features, t: float, dt: float
+               ) -> tuple[Memory, np.ndarray]:
+        """Occasions at a state seen at ``t``, ``dt`` after the last: memory, ``(NT, O)``."""
+        p = self.params
+        stage, q, err = self._stage_q(f)
+        occ = np.zeros((self.n_tasks, N_OCC))
+        changed = stage != mem.stage
+        occ[:, CAPTURE] = changed & (stage == PLACE) & (mem.stage == REACH)
+        # progress: how much closer, within a stage, in units of progress_mm
+        same = ~changed & (stage != OTHER)
+        occ[:, PROGRESS] = np.where(same, np.maximum(mem.q - q, 0.0), 0.0) / p.progress_mm
+        armed = mem.armed | changed
+        face = armed & (err < self._face_on) & (t - mem.last_face >= p.face_gap_s)
+        occ[:, FACING] = face
+        last_face = np.where(face, t, mem.last_face)
+        armed = (armed & ~face) | (err > self._face_off)
+        on = (stage == PLACE) & (q <= p.target_mm)
+        was = mem.at_target & ~changed
+        occ[:, ARRIVE] = on & ~was
+        occ[:, DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
+        at_target = on | (was & (stage == PLACE) & (q <= p.target_exit_mm))
+        return Memory(stage=stage, q=q, armed=armed, last_face=last_face,
+                      at_target=at_target), occ
+
+    # ---- context --------------------------------------------------------------------------
+    def start(self, observation: Any) -> Context:
+        snap = self._snapshot(observation)
+        f = Features.of(snap)
+        t = getattr(observation, "t", None)
+        return Context(prev=f, memory=self.initial_memory(f), t=t)
+
+    def _rates(self, recent: deque, fn: Any, *args: float) -> np.ndarray:
+        """``(NT, K, D)``: sum over recent occasions of ``fn(t_k, *args)`` per delay."""
+        out = np.zeros((self.n_tasks, N_OCC, len(self.params.delay_median_s)))
+        for occ in recent:
+            out[occ.tasks, occ.kinds] += occ.mags[:, None] * fn(occ.t, *args)
+        return out
+
+    def _per_hypothesis(self, m: np.ndarray) -> np.ndarray:
+        """``(NT, K, D)`` occasion sums -> ``(NT, MU, STY, D, K)`` rates c * m."""
+        return np.einsum("msk,nkd->nmsdk", self._c, m)
+
+    def prepare_watch(self, context: Context, observation: Any) -> WatchStep:
+        """Silence (or not) between the last watched state and this one (section 4)."""
+        snap = self._snapshot(observation)
+        t = float(observation.t)
+        f = Features.of(snap)
+        if context.t is None:
+            mem, occ = self.initial_memory(f), np.zeros((self.n_tasks, N_OCC))
+            log_f = np.zeros(1)
+        else:
+            if t < context.t:
+                raise ValueError(f"watched states must come in time order: {t} < {context.t}")
+            t0 = context.t
+            cdf = self._rates(context.recent,
+                              lambda tk: self.delay_cdf(t - tk) - self.delay_cdf(t0 - tk))
+            rate = self._per_hypothesis(cdf).sum(axis=-1)               # (NT, MU, STY, D)
+            # order (NT, MU, EPS, STY, D): add the mistakes' integral eps * dt
+            integral = rate[:, :, None] + self._eps[None, None, :, None, None] * (t - t0)
+            log_f = -integral.ravel()
+            mem, occ = self.detect(context.memory, f, t, t - t0)
+        return WatchStep(log_f=log_f, t=t, features=f, memory=mem, found=Occasions.of(t, occ))
+
+    def log_watch(self, step: WatchStep, static: np.ndarray, key: np.ndarray) -> np.ndarray:
+        log_f = step.log_f
+        if log_f.size == 1:
+            return np.zeros(np.broadcast_shapes(np.shape(static), np.shape(key)))
+        return np.broadcast_to(log_f[static], np.broadcast_shapes(np.shape(static),
+                                                                  np.shape(key)))
+
+    def accept_watch(self, context: Context, step: WatchStep) -> None:
+        context.t, context.prev, context.memory = step.t, step.features, step.memory
+        if step.found.tasks.size:
+            context.recent.append(step.found)
+        while context.recent and step.t - context.recent[0].t > self.params.delay_max_s:
+            context.recent.popleft()
+
+    def prepare(self, context: Context, observation: Any) -> PressStep:
+        """A press at time t: log of the press rate under every hypothesis, by cause."""
+        self._snapshot(observation)
+        t = getattr(observation, "t", None)
+        if t is None:
+            raise TypeError("the progress model needs timed signals (SignalEvent), "
+                            "got a bare snapshot")
+        t = float(t)
+        n_s, n_t = self.static_values.shape[0], len(TYPE_NAMES)
+        out = np.full((n_s, n_t), -np.inf)
+        if t - context.last_press < self.params.double_tap_s:
+            out[:, REPEAT] = 0.0   # [choice] a double tap is one press: factor 1, type repeat
+            return PressStep(open=out, t=t, counted=False)
+        dens = self._rates(context.recent, lambda tk: self.delay_pdf(t - tk))
+        rate = self._per_hypothesis(dens)                                # (NT, MU, STY, D, O)
+        by_kind = np.zeros((*rate.shape[:-1], len(KINDS)))
+        for col, kind in enumerate(KIND_OF_OCC):
+            by_kind[..., kind] += rate[..., col]
+        shape = (self.n_tasks, *self.habit_shape)
+        with np.errstate(divide="ignore"):
+            kinds = np.log(np.broadcast_to(by_kind[:, :, None], (*shape, len(KINDS))))
+        out[:, 1:1 + len(KINDS)] = kinds.reshape(n_s, len(KINDS))
+        out[:, MISTAKE] = np.broadcast_to(
+            np.log(self._eps)[None, None, :, None, None], shape).ravel()
+        return PressStep(open=out, t=t, counted=True)
+
+    def log_open(self, step: PressStep, static: np.ndarray) -> np.ndarray:
+        return step.open[static]
+
+    def log_absorbed(self, step: PressStep, static: np.ndarray, key: np.ndarray) -> np.ndarray:
+        raise ValueError("the progress model has no absorbing type")
+
+    def accept(self, context: Context, step: PressStep) -> None:
+        if step.counted:
+            context.last_press = step.t
+        context.m += 1
+
+    # ---- reading the posterior (sections 5-6) ---------------------------------------------
+    def task_probs(self, posterior: Posterior) -> np.ndarray:
+        """``(NT,)`` posterior of each task (habits marginalised)."""
+        p = posterior.static_probs().reshape(self.n_tasks, self.n_habits).sum(axis=1)
+        return p / p.sum()
+
+    def learned_task(self, posterior: Posterior, context: Any = None) -> LearnedTask:
+        """Mov*, WRT*: the most probable pair; d*: the posterior mean separation given it."""
+        pt = self.task_probs(posterior).reshape(self.n_pairs, -1)
+        pair_p = pt.sum(axis=1)
+        order = np.argsort(pair_p)[::-1]
+        best = int(order[0])
+        cond = pt[best] / pair_p[best]
+        d = float(cond @ self.separations)
+        near = float(cond[np.abs(self.separations - d) <= self.params.confident_within_mm].sum())
+        runner = float(pair_p[order[1]]) if order.size > 1 else 0.0
+        confident = (pair_p[best] >= self.params.confident_odds * runner
+                     and near >= self.params.confident_mass)
+        mov, wrt = (int(v) for v in self.pairs[best])
+        return LearnedTask(mov=mov, wrt=wrt, distance_mm=d, probability=float(pair_p[best]),
+                           confident=bool(confident))
+
+    def separation_curve(self, posterior: Posterior, mov: int | None = None,
+                         wrt: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """P(separation), overall or given a pair: ``(values_mm, probabilities)``."""
+        pt = self.task_probs(posterior).reshape(self.n_pairs, -1)
+        if mov is None:
+            cond = pt.sum(axis=0)
+        else:
+            row = np.flatnonzero((self.pairs[:, 0] == mov) & (self.pairs[:, 1] == wrt))
+            cond = pt[row[0]] / pt[row[0]].sum()
+        return self.separations.copy(), cond
+
+    def value_label(self, name: str, value: int) -> str:
+        """How a value of a static variable reads to a person."""
+        if name == "mov":
+            return "the robot itself" if value == 0 else f"ball {value}"
+        if name == "wrt":
+            return f"ball {value}"
+        if name == "separation":
+            return f"{value} mm"
+        if name == "silence":
+            return f"{value} % silent"
+        if name == "mistakes":
+            return f"{value / 1000:g} mistakes/s"
+        if name == "style":
+            return self.params.style_names[value]
+        if name == "delay":
+            return f"{value / 1000:g} s delay"
+        raise KeyError(f"unknown variable {name!r}; this model has {', '.join(self.static_names)}")
+
+    def describe(self, lt: LearnedTask) -> str:
+        return describe_task(lt.mov, lt.wrt, lt.distance_mm)
+
+    # ---- predicted presses (section 6) ----------------------------------------------------
+    def silence_log_prob(self, context: Context, frames: list[tuple[float, Any]],
+                         tail_s: float = 2.0) -> np.ndarray:
+        """``(S,)`` log P(no press while the world goes through ``frames`` and ``tail_s`` more).
+
+        ``frames`` are ``(t, snapshot-like)`` predictions after ``context.t``. Counts the
+        occasions already seen (their remaining delay mass) and those the frames would raise.
+        """
+        t0 = context.t if context.t is not None else 0.0
+        t_end = (frames[-1][0] if frames else t0) + tail_s
+        recent = list(context.recent)
+        mem = context.memory
+        t_prev = t0
+        for t, snap in frames:
+            mem, occ = self.detect(mem, Features.of(snap), t, t - t_prev)
+            t_prev = t
+            found = Occasions.of(t, occ)
+            if found.tasks.size:
+                recent.append(found)
+        mass = self._rates(recent, lambda tk: self.delay_cdf(t_end - tk)
+                           - self.delay_cdf(t0 - tk))
+        rate = self._per_hypothesis(mass).sum(axis=-1)
+        integral = rate[:, :, None] + self._eps[None, None, :, None, None] * (t_end - t0)
+        return -integral.ravel()
+
+    @property
+    def task_index(self) -> np.ndarray:
+        """``(S,)`` the task (mov, wrt, separation) each static hypothesis belongs to."""
+        return self.task_of
+
+    def behaviours(self, posterior: Posterior, context: Context, snap: Snapshot) -> list:
+        """Candidate behaviours for the ``info`` selector (section 7)."""
+        from .progress_acts import behaviours
+
+        return behaviours(self, posterior, context, snap)
+
+    def press_log_silence(self, context: Context, behaviour: Any) -> np.ndarray:
+        """``(S,)`` log P(no press | hypothesis) if the robot does ``behaviour``."""
+        return self.silence_log_prob(context, behaviour.frames)
+
+    # ---- internals ------------------------------------------------------------------------
+    def _snapshot(self, observation: Any) -> Snapshot:
+        snap = getattr(observation, "snapshot", observation)
+        if not isinstance(snap, Snapshot):
+            raise TypeError(f"progress observes Snapshot objects or events holding one, "
+                            f"got {type(observation).__name__}")
+        if snap.n_balls != self.n_balls:
+            raise ValueError(
+                f"the model has {self.n_balls} balls but the snapshot has {snap.n_balls}")
+        return snap

@@ -1,0 +1,197 @@
+"""Acting on a ``progress`` belief: candidate behaviours and their predicted worlds.
+
+docs/progress-model.md, section 7. Each :class:`Behaviour` is a short sequence of controller
+goals plus a *forecast*: the states the camera would report along the way, at the recording
+rate, on a straight-line path (turn, then drive; a carried ball rides in the ring). The model
+turns a forecast into the probability of a press under every hypothesis; the selector
+(:class:`bayesteach.teaching.actions.InfoSelector`) scores information per second.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..geometry import wrap_angle
+from ..snapshot import Snapshot
+from ..world.controller import Approach, Capture, Carry, Face, Goal, Release
+
+__all__ = ["Behaviour", "Kinematics", "behaviours"]
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """How the forecast moves the robot (about what the controller achieves on average)."""
+
+    speed_mm_s: float = 200.0
+    turn_rad_s: float = 2.0
+    ring_mm: float = 150.0          # robot centre to a held ball's centre
+    frame_s: float = 0.2            # the recording rate of the watched trajectory
+    max_frames: int = 30            # forecast at most this far ahead (6 s)
+    min_carry_mm: float = 90.0
+    min_approach_mm: float = 160.0
+
+
+@dataclass(frozen=True, eq=False)
+class Behaviour:
+    """A candidate for what the robot does next."""
+
+    goals: tuple[Goal, ...]
+    label: str
+    frames: list[tuple[float, Any]]   # forecast (t, snapshot) after now
+    duration_s: float
+    exploit: bool = False             # acting out the most probable task
+    wait_s: float = 1.5               # hold this long after the goals, for a late press
+
+
+def _poses(start: np.ndarray, target_xy: np.ndarray, face_xy: np.ndarray | None,
+           k: Kinematics, reverse: bool = False) -> list[np.ndarray]:
+    """Robot poses every frame: turn toward the motion (or ``face_xy``), then drive."""
+    x, y, h = (float(v) for v in start)
+    tx, ty = float(target_xy[0]), float(target_xy[1])
+    dist = math.hypot(tx - x, ty - y)
+    if face_xy is not None:
+        want = math.atan2(face_xy[1] - y, face_xy[0] - x)
+    elif dist > 1e-6:
+        want = math.atan2(ty - y, tx - x) + (math.pi if reverse else 0.0)
+    else:
+        want = h
+    out: list[np.ndarray] = []
+    turn = float(wrap_angle(want - h))
+    n_turn = int(math.ceil(abs(turn) / (k.turn_rad_s * k.frame_s)))
+    for i in range(1, n_turn + 1):
+        out.append(np.array([x, y, h + turn * i / n_turn]))
+    h = h + turn
+    n_go = int(math.ceil(dist / (k.speed_mm_s * k.frame_s)))
+    for i in range(1, n_go + 1):
+        f = i / n_go
+        out.append(np.array([x + (tx - x) * f, y + (ty - y) * f, h]))
+    return out[: k.max_frames] if out else [np.array([x, y, h])]
+
+
+def _forecast(snap: Snapshot, t0: float, poses: list[np.ndarray], held: int,
+              k: Kinematics, held_at_end: int | None = None) -> list[tuple[float, Any]]:
+    frames = []
+    balls = snap.balls.copy()
+    for i, pose in enumerate(poses):
+        h_now = held if (held_at_end is None or i < len(poses) - 1) else held_at_end
+        if h_now:
+            b = balls.copy()
+            b[h_now - 1] = pose[:2] + k.ring_mm * np.array([math.cos(pose[2]),
+                                                             math.sin(pose[2])])
+        else:
+            b = balls
+        frames.append((t0 + (i + 1) * k.frame_s, Snapshot.trusted(pose, b, h_now)))
+    return frames
+
+
+def _behaviour(goals: tuple[Goal, ...], label: str, frames: list, k: Kinematics,
+               exploit: bool = False) -> Behaviour:
+    return Behaviour(goals=goals, label=label, frames=frames,
+                     duration_s=len(frames) * k.frame_s + 1.5, exploit=exploit)
+
+
+def face(snap: Snapshot, t0: float, ball: int, k: Kinematics) -> Behaviour:
+    poses = _poses(snap.robot, snap.robot[:2], snap.balls[ball - 1], k)
+    return _behaviour((Face(ball),), f"face ball {ball}", _forecast(snap, t0, poses,
+                                                                     snap.held, k), k)
+
+
+def capture(snap: Snapshot, t0: float, ball: int, k: Kinematics,
+            exploit: bool = False) -> Behaviour:
+    b = snap.balls[ball - 1]
+    d = b - snap.robot[:2]
+    n = float(np.hypot(*d))
+    stop = b - d / max(n, 1e-9) * k.ring_mm
+    poses = _poses(snap.robot, stop, None, k)
+    frames = _forecast(snap, t0, poses, 0 if snap.held == ball else snap.held, k,
+                       held_at_end=ball)
+    return _behaviour((Capture(ball),), f"capture ball {ball}", frames, k, exploit)
+
+
+def carry(snap: Snapshot, t0: float, wrt: int, sep: float, k: Kinematics,
+          exploit: bool = False) -> Behaviour:
+    h = snap.held
+    held_xy, w = snap.balls[h - 1], snap.balls[wrt - 1]
+    d = held_xy - w
+    n = max(float(np.hypot(*d)), 1e-9)
+    sep = max(sep, k.min_carry_mm)
+    goal_ball = w + d / n * sep
+    # robot behind the ball, facing WRT (it backs away when the ball must go farther)
+    robot_goal = goal_ball + d / n * k.ring_mm
+    poses = _poses(snap.robot, robot_goal, w, k)
+    return _behaviour((Carry(wrt, sep),), f"carry ball {h} to {sep:.0f} mm from ball {wrt}",
+                      _forecast(snap, t0, poses, h, k), k, exploit)
+
+
+def approach(snap: Snapshot, t0: float, ball: int, dist: float, k: Kinematics,
+             exploit: bool = False) -> Behaviour:
+    b = snap.balls[ball - 1]
+    d = snap.robot[:2] - b
+    n = max(float(np.hypot(*d)), 1e-9)
+    dist = max(dist, k.min_approach_mm)
+    poses = _poses(snap.robot, b + d / n * dist, b, k)
+    return _behaviour((Approach(ball, dist),), f"go to {dist:.0f} mm from ball {ball}",
+                      _forecast(snap, t0, poses, snap.held, k), k, exploit)
+
+
+def release(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
+    x, y, h = snap.robot
+    back = np.array([x - 100 * math.cos(h), y - 100 * math.sin(h)])
+    poses = _poses(snap.robot, back, None, k, reverse=True)
+    balls = snap.balls
+    frames = [(t0 + (i + 1) * k.frame_s, Snapshot.trusted(p, balls, 0))
+              for i, p in enumerate(poses)]
+    return _behaviour((Release(),), f"put down ball {snap.held}", frames, k)
+
+
+def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
+               k: Kinematics | None = None) -> list[Behaviour]:
+    """Candidates (section 7): the most probable task's next step and informative probes."""
+    k = k if k is not None else Kinematics()
+    t0 = context.t if context.t is not None else 0.0
+    lt = model.learned_task(posterior, context)
+    b = snap.n_balls
+    held = snap.held
+    seps, _ = model.separation_curve(posterior)
+    out: list[Behaviour] = []
+
+    def sep_probes(mov: int, wrt: int, now: float) -> list[float]:
+        values, p = model.separation_curve(posterior, mov, wrt)
+        c = np.cumsum(p)
+        qs = [float(values[min(np.searchsorted(c, q), values.size - 1)])
+              for q in (0.2, 0.5, 0.8)]
+        return sorted({round(x, 0) for x in [*qs, now - 150.0, now + 150.0]
+                       if x >= seps[0] - 1e-9 and abs(x - now) > 30.0})
+
+    # the most probable task's next step (exploit)
+    if lt.mov >= 1 and held != lt.mov:
+        out.append(capture(snap, t0, lt.mov, k, exploit=True))
+    elif lt.mov >= 1:
+        out.append(carry(snap, t0, lt.wrt, lt.distance_mm, k, exploit=True))
+    elif held == 0:
+        out.append(approach(snap, t0, lt.wrt, lt.distance_mm, k, exploit=True))
+    # probes
+    if held == 0:
+        for j in range(1, b + 1):
+            if snap.n_balls and abs(float(wrap_angle(
+                    math.atan2(*(snap.balls[j - 1] - snap.robot[:2])[::-1]) - snap.robot[2]))
+                    ) > math.radians(30):
+                out.append(face(snap, t0, j, k))
+            out.append(capture(snap, t0, j, k))
+            now = float(np.hypot(*(snap.balls[j - 1] - snap.robot[:2])))
+            for s in sep_probes(0, j, now):
+                if s >= k.min_approach_mm:
+                    out.append(approach(snap, t0, j, s, k))
+    else:
+        for j in range(1, b + 1):
+            if j == held:
+                continue
+            now = float(np.hypot(*(snap.balls[held - 1] - snap.balls[j - 1])))
+            for s in sep_probes(held, j, now):
+                out.append(carry(snap, t0, j, s, k))
+        out.append(release(snap, t0, k))
+    return out
