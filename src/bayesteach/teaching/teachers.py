@@ -20,6 +20,10 @@ Three teachers, picked by name from :data:`TEACHERS`:
     (probability ``epsilon``), after the simulated teachers of B-Pref ("mistake") and
     SABL (epsilon/mu).
 
+Six more teachers, modelled on what people teaching with a button do (silence, mistakes,
+double taps, stray presses, late presses, a rising bar, milestones only), are in
+:mod:`bayesteach.teaching.human_teachers` (``HUMAN_TEACHERS``), built on these classes.
+
 Every teacher is a small state machine driven by :meth:`Teacher.observe`, called once per
 simulation step with increasing times. Common mechanics (class :class:`ButtonParams`):
 
@@ -55,6 +59,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -217,15 +222,18 @@ _RULES = {
 }
 
 
-def _validate(params: Any) -> None:
+def _validate(params: Any, rules: Mapping[str, tuple[Any, str]] | None = None) -> None:
     """Check every field of a parameters dataclass against ``_RULES`` and the cross rules.
 
-    Raises ``ValueError`` naming the first bad parameter.
+    ``rules`` adds rules (same form as ``_RULES``) for the fields of parameter classes
+    defined elsewhere (``human_teachers``). Raises ``ValueError`` naming the first bad
+    parameter.
     """
     cls = type(params).__name__
+    table = _RULES if rules is None else {**_RULES, **rules}
     for f in fields(params):
         value = getattr(params, f.name)
-        check, must = _RULES[f.name]
+        check, must = table[f.name]
         if not check(value):
             raise ValueError(f"{cls}.{f.name} must be {must}, got {value!r}")
     names = {f.name for f in fields(params)}
@@ -615,10 +623,12 @@ class _ButtonTeacher:
             landed = True
             if pend.reason == AT_TARGET:
                 self._finals += 1
-                if self._finals >= self._p.finals_to_stop:
-                    self._satisfied = True
-                    self._finished_at = t
-                    return True
+            self._landed(t, pend)
+            # a press scheduled by _landed (a double tap) still lands before stopping
+            if self._finals >= self._p.finals_to_stop and self._pending is None:
+                self._satisfied = True
+                self._finished_at = t
+                return True
 
         if self._pending is None and (
             self._last_press is None or t - self._last_press >= self._p.min_gap_s - _T_EPS
@@ -683,6 +693,9 @@ class _ButtonTeacher:
 
     def _consume(self, t: float, reason: str, look: _Look) -> None:
         """Record that the reward ``reason`` was decided at ``t`` (nothing more here)."""
+
+    def _landed(self, t: float, press: _Pending) -> None:
+        """A press just landed at ``t``; may schedule another in ``_pending`` (none here)."""
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(task={self._task!r}, presses={len(self._records)}, "
