@@ -16,7 +16,6 @@ work on one ``(NT, mu, mistakes, style, delay)`` broadcast; no loop over hypothe
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -159,17 +158,39 @@ class Memory:
 
 @dataclass(frozen=True, eq=False)
 class Occasions:
-    """Occasions at one state event: ``tasks[i]`` saw column ``kinds[i]``, size ``mags[i]``."""
+    """Occasions at state events: ``occ[i, task, column]`` (a size) seen at time ``t[i]``.
 
-    t: float
-    tasks: np.ndarray
-    kinds: np.ndarray
-    mags: np.ndarray
+    Kept in time order, dense per state event (a few hundred tasks x 5 columns), so that
+    every sum over them is one matrix product with the delay terms of the event times.
+    """
+
+    t: np.ndarray      # (W,)
+    occ: np.ndarray    # (W, NT, O)
 
     @classmethod
     def of(cls, t: float, occ: np.ndarray) -> Occasions:
-        tasks, kinds = np.nonzero(occ)
-        return cls(t, tasks, kinds, occ[tasks, kinds])
+        return cls(np.array([t]), occ[None])
+
+    @classmethod
+    def empty(cls, n_tasks: int = 0) -> Occasions:
+        return cls(np.empty(0), np.empty((0, n_tasks, N_OCC)))
+
+    def plus(self, other: Occasions) -> Occasions:
+        """Both sets of occasions, in one (new) set; events with no occasion are dropped."""
+        keep = other.occ.reshape(other.t.size, -1).any(axis=1)
+        if not keep.any():
+            return self
+        if not self.t.size:
+            return Occasions(other.t[keep], other.occ[keep])
+        return Occasions(np.concatenate([self.t, other.t[keep]]),
+                         np.concatenate([self.occ, other.occ[keep]]))
+
+    def since(self, t: float) -> Occasions:
+        """The occasions at times ``>= t``."""
+        if not self.t.size or self.t[0] >= t:
+            return self
+        keep = self.t >= t
+        return Occasions(self.t[keep], self.occ[keep])
 
 
 @dataclass(eq=False)
@@ -179,7 +200,7 @@ class Context:
     prev: Features
     memory: Memory
     t: float | None = None                  # time of the last watched state
-    recent: deque = field(default_factory=deque)   # Occasions within delay_max_s
+    recent: Occasions = field(default_factory=Occasions.empty)  # the last delay_max_s
     last_press: float = -math.inf
     m: int = 0
 
@@ -358,18 +379,26 @@ class Progress:
         snap = self._snapshot(observation)
         f = Features.of(snap)
         t = getattr(observation, "t", None)
-        return Context(prev=f, memory=self.initial_memory(f), t=t)
+        return Context(prev=f, memory=self.initial_memory(f), t=t,
+                       recent=Occasions.empty(self.n_tasks))
 
-    def _rates(self, recent: deque, fn: Any, *args: float) -> np.ndarray:
-        """``(NT, K, D)``: sum over recent occasions of ``fn(t_k, *args)`` per delay."""
-        out = np.zeros((self.n_tasks, N_OCC, len(self.params.delay_median_s)))
-        for occ in recent:
-            out[occ.tasks, occ.kinds] += occ.mags[:, None] * fn(occ.t, *args)
-        return out
+    def _rates(self, occ: Occasions, values: np.ndarray) -> np.ndarray:
+        """``(D, NT, O)``: ``sum_i values[i, d] * occ[i]`` (``values``: (W, D))."""
+        if not occ.t.size:
+            return np.zeros((values.shape[-1], self.n_tasks, N_OCC))
+        return np.tensordot(values, occ.occ, axes=(0, 0))
 
     def _per_hypothesis(self, m: np.ndarray) -> np.ndarray:
-        """``(NT, K, D)`` occasion sums -> ``(NT, MU, STY, D, K)`` rates c * m."""
-        return np.einsum("msk,nkd->nmsdk", self._c, m)
+        """``(D, NT, O)`` occasion sums -> ``(NT, MU, STY, D, O)`` rates ``c * m``."""
+        return self._c[None, :, :, None, :] * m.transpose(1, 0, 2)[:, None, None, :, :]
+
+    def _integral(self, m: np.ndarray, dt: float) -> np.ndarray:
+        """``(S,)`` integrated rate: occasion sums ``(D, NT, O)`` plus mistakes over ``dt``."""
+        n_mu, n_sty = self._c.shape[:2]
+        # (MU*STY, O) @ (O, D*NT) -> (MU, STY, D, NT) -> (NT, MU, STY, D)
+        r = (self._c.reshape(n_mu * n_sty, N_OCC) @ m.transpose(2, 0, 1).reshape(N_OCC, -1))
+        r = r.reshape(n_mu, n_sty, m.shape[0], self.n_tasks).transpose(3, 0, 1, 2)
+        return (r[:, :, None] + self._eps[None, None, :, None, None] * dt).ravel()
 
     def prepare_watch(self, context: Context, observation: Any) -> WatchStep:
         """Silence (or not) between the last watched state and this one (section 4)."""
@@ -383,12 +412,10 @@ class Progress:
             if t < context.t:
                 raise ValueError(f"watched states must come in time order: {t} < {context.t}")
             t0 = context.t
+            occ_t = context.recent.t
             cdf = self._rates(context.recent,
-                              lambda tk: self.delay_cdf(t - tk) - self.delay_cdf(t0 - tk))
-            rate = self._per_hypothesis(cdf).sum(axis=-1)               # (NT, MU, STY, D)
-            # order (NT, MU, EPS, STY, D): add the mistakes' integral eps * dt
-            integral = rate[:, :, None] + self._eps[None, None, :, None, None] * (t - t0)
-            log_f = -integral.ravel()
+                              self.delay_cdf(t - occ_t) - self.delay_cdf(t0 - occ_t))
+            log_f = -self._integral(cdf, t - t0)
             mem, occ = self.detect(context.memory, f, t, t - t0)
         return WatchStep(log_f=log_f, t=t, features=f, memory=mem, found=Occasions.of(t, occ))
 
@@ -401,10 +428,7 @@ class Progress:
 
     def accept_watch(self, context: Context, step: WatchStep) -> None:
         context.t, context.prev, context.memory = step.t, step.features, step.memory
-        if step.found.tasks.size:
-            context.recent.append(step.found)
-        while context.recent and step.t - context.recent[0].t > self.params.delay_max_s:
-            context.recent.popleft()
+        context.recent = context.recent.since(step.t - self.params.delay_max_s).plus(step.found)
 
     def prepare(self, context: Context, observation: Any) -> PressStep:
         """A press at time t: log of the press rate under every hypothesis, by cause."""
@@ -419,7 +443,7 @@ class Progress:
         if t - context.last_press < self.params.double_tap_s:
             out[:, REPEAT] = 0.0   # [choice] a double tap is one press: factor 1, type repeat
             return PressStep(open=out, t=t, counted=False)
-        dens = self._rates(context.recent, lambda tk: self.delay_pdf(t - tk))
+        dens = self._rates(context.recent, self.delay_pdf(t - context.recent.t))
         rate = self._per_hypothesis(dens)                                # (NT, MU, STY, D, O)
         by_kind = np.zeros((*rate.shape[:-1], len(KINDS)))
         for col, kind in enumerate(KIND_OF_OCC):
@@ -507,20 +531,16 @@ class Progress:
         """
         t0 = context.t if context.t is not None else 0.0
         t_end = (frames[-1][0] if frames else t0) + tail_s
-        recent = list(context.recent)
+        recent = context.recent
         mem = context.memory
         t_prev = t0
         for t, snap in frames:
             mem, occ = self.detect(mem, Features.of(snap), t, t - t_prev)
             t_prev = t
-            found = Occasions.of(t, occ)
-            if found.tasks.size:
-                recent.append(found)
-        mass = self._rates(recent, lambda tk: self.delay_cdf(t_end - tk)
-                           - self.delay_cdf(t0 - tk))
-        rate = self._per_hypothesis(mass).sum(axis=-1)
-        integral = rate[:, :, None] + self._eps[None, None, :, None, None] * (t_end - t0)
-        return -integral.ravel()
+            recent = recent.plus(Occasions.of(t, occ))
+        mass = self._rates(recent, self.delay_cdf(t_end - recent.t)
+                           - self.delay_cdf(t0 - recent.t))
+        return -self._integral(mass, t_end - t0)
 
     @property
     def task_index(self) -> np.ndarray:
