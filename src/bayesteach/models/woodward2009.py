@@ -22,7 +22,7 @@ from scipy.stats import truncnorm
 from ..geometry import separations, wrap_angle
 from ..inference.posterior import Posterior
 from ..snapshot import Snapshot
-from .base import LearnedTask
+from .base import LearnedTask, describe_task
 
 __all__ = ["Woodward2009", "Woodward2009Params", "LearnedTask", "Prediction", "ramp"]
 
@@ -371,6 +371,20 @@ class Woodward2009:
         if total >= 0.5:
             d = float(w @ context.pair_sep[: posterior.n_signals, s] / total)
         return LearnedTask(mov=mov, wrt=wrt, distance_mm=d, probability=prob)
+
+    # ---- readout (the model protocol above the factors, models/base.py) ----------------------
+    task_names = ("mov", "wrt")
+
+    def value_label(self, name: str, value: int) -> str:
+        """How a value of a static variable reads to a person."""
+        if name == "mov":
+            return "the robot itself" if value == 0 else f"ball {value}"
+        if name == "wrt":
+            return f"ball {value}"
+        raise KeyError(f"unknown variable {name!r}; this model has mov, wrt")
+
+    def describe(self, lt: LearnedTask) -> str:
+        return describe_task(lt.mov, lt.wrt, lt.distance_mm)
 
     def _check(self, snap: Snapshot) -> None:
         if not isinstance(snap, Snapshot):
