@@ -63,7 +63,7 @@ from test_teachers import (
     run,
 )
 
-# every teacher, registered or not yet (see test_human_teachers_are_registered)
+# every teacher
 ALL = {**TEACHERS, **{cls.name: cls for cls in HUMAN_TEACHERS}}
 NAMES = sorted(ALL)
 HUMAN = sorted(cls.name for cls in HUMAN_TEACHERS)
@@ -94,8 +94,6 @@ def test_human_teachers_have_their_names():
     assert not set(HUMAN) & {"shaping", "final-only", "noisy"}
 
 
-@pytest.mark.xfail(strict=True, reason="registration waits for test_teachers.py to allow "
-                   "teachers whose presses may be < min_gap_s apart and more names")
 def test_human_teachers_are_registered():
     assert set(HUMAN) <= set(TEACHERS)
 

@@ -21,6 +21,7 @@ from bayesteach.teaching.teachers import (
     FACED_MOV,
     FACED_WRT,
     MISTAKE,
+    REASONS,
     TEACHERS,
     FinalOnlyParams,
     FinalOnlyTeacher,
@@ -489,7 +490,8 @@ def test_conformance(name):
     again = cls(TASK, np.random.default_rng(13))
     run(again, DEMO.frames)
     assert teacher.log == again.log and len(teacher.log) >= 2     # deterministic given rng
-    gaps = np.diff(teacher.presses)
+    # decided presses keep min_gap_s from any press; a double tap or a stray press need not
+    gaps = np.diff([p.t for p in teacher.records if p.reason in REASONS])
     assert (gaps > 1.5).all()
     assert all(t in {k * DT for k in range(len(DEMO.frames))} for t in teacher.presses)
     fresh = cls(TASK, np.random.default_rng(13))
@@ -511,7 +513,8 @@ def test_min_gap_is_respected_when_rewards_pile_up():
 
 
 def test_unknown_teacher_lists_valid_names():
-    with pytest.raises(KeyError, match="final-only, noisy, shaping"):
+    with pytest.raises(KeyError, match="captures-final, double-tap, final-only, late, noisy, "
+                                       "raising-bar, sabl, shaping, stray"):
         TEACHERS["oracle"]
 
 

@@ -555,4 +555,4 @@ class CapturesFinalTeacher(_ButtonTeacher):
 
 HUMAN_TEACHERS = (SablTeacher, DoubleTapTeacher, StrayTeacher, LateTeacher,
                   RaisingBarTeacher, CapturesFinalTeacher)
-"""The teachers of this module (not yet in :data:`~.teachers.TEACHERS`, see the tests)."""
+"""The teachers of this module, registered in :data:`~.teachers.TEACHERS` in this order."""

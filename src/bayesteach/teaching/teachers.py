@@ -942,8 +942,15 @@ class NoisyTeacher(ShapingTeacher):
         return PRESSED, self._reaction_delay()
 
 
+# the teachers modelled on people (human_teachers.py builds on the classes above)
+from .human_teachers import HUMAN_TEACHERS  # noqa: E402
+
 TEACHERS: Registry[type[_ButtonTeacher]] = Registry(
     "teacher",
-    {t.name: t for t in (ShapingTeacher, FinalOnlyTeacher, NoisyTeacher)},
+    {t.name: t for t in (ShapingTeacher, FinalOnlyTeacher, NoisyTeacher, *HUMAN_TEACHERS)},
 )
-"""Teachers by name: ``TEACHERS[name](task, rng, params=...)``; each has ``params_type``."""
+"""Teachers by name: ``TEACHERS[name](task, rng, params=...)``; each has ``params_type``.
+
+``shaping``, ``final-only``, ``noisy`` (this module), then ``sabl``, ``double-tap``,
+``stray``, ``late``, ``raising-bar``, ``captures-final`` (:mod:`.human_teachers`).
+"""
