@@ -57,7 +57,7 @@ class ProgressParams:
 
     n_balls: int = 3
     # section 2: the grids of the hidden variables and their priors
-    sep_min_mm: float = 100.0
+    sep_min_mm: float = 150.0
     sep_max_mm: float = 1600.0
     sep_step_mm: float = 25.0
     silence: tuple[float, ...] = (0.15, 0.4, 0.7)
@@ -334,7 +334,9 @@ class Progress:
         mov, wrt, sep = self.mov_t, self.wrt_t, self.sep_t
         held = f.held
         place = (mov == 0) | (mov == held)
-        reach = (mov >= 1) & (held != mov) & (held == 0)
+        # [choice] holding another ball is still reaching for Mov: a person rewards facing and
+        # approaching the ball they want moved whatever the robot carries
+        reach = (mov >= 1) & (held != mov)
         stage = np.where(place, PLACE, np.where(reach, REACH, OTHER))
         s_now = f.sep[mov, wrt]
         q = np.where(place, np.abs(s_now - sep), f.sep[0, mov])

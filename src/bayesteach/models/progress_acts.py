@@ -45,6 +45,7 @@ class Behaviour:
     duration_s: float
     exploit: bool = False             # acting out the most probable task
     wait_s: float = 1.5               # hold this long after the goals, for a late press
+    horizon_s: float | None = None    # re-plan after this long (the forecast's end)
 
 
 def _poses(start: np.ndarray, target_xy: np.ndarray, face_xy: np.ndarray | None,
@@ -90,8 +91,11 @@ def _forecast(snap: Snapshot, t0: float, poses: list[np.ndarray], held: int,
 
 def _behaviour(goals: tuple[Goal, ...], label: str, frames: list, k: Kinematics,
                exploit: bool = False) -> Behaviour:
+    # a forecast cut at max_frames: re-plan when it ends, the rest was not scored
+    horizon = len(frames) * k.frame_s if len(frames) >= k.max_frames else None
     return Behaviour(goals=goals, label=label, frames=frames,
-                     duration_s=len(frames) * k.frame_s + 1.5, exploit=exploit)
+                     duration_s=len(frames) * k.frame_s + 1.5, exploit=exploit,
+                     horizon_s=horizon)
 
 
 def face(snap: Snapshot, t0: float, ball: int, k: Kinematics) -> Behaviour:

@@ -42,6 +42,7 @@ class Plan:
     wait_s: float | None = None  # hold this long after the last goal (None: the loop's)
     prediction: Prediction | None = None  # sample: the sampled next signal aimed for
     showing: bool = False        # acting out a task the model is confident of
+    horizon_s: float | None = None  # re-plan after this long even if the goals run on
 
 
 class Selector(Protocol):
@@ -146,7 +147,7 @@ class InfoSelector:
             show = next((b for b in options if b.exploit), None)
             if show is not None:
                 return Plan(goals=show.goals, label=f"showing: {show.label}",
-                            wait_s=show.wait_s, showing=True)
+                            wait_s=max(show.wait_s, 4.0), showing=True)
         w = posterior.static_probs()
         task = model.task_index
         scores = []
@@ -158,7 +159,8 @@ class InfoSelector:
         best = np.flatnonzero(scores_a >= scores_a.max() * (1 - 1e-12))
         pick = options[int(best[0]) if best.size == 1 else int(rng.choice(best))]
         self.last_scores = [(b.label, float(x)) for b, x in zip(options, scores_a, strict=True)]
-        return Plan(goals=pick.goals, label=pick.label, wait_s=pick.wait_s)
+        return Plan(goals=pick.goals, label=pick.label, wait_s=pick.wait_s,
+                    horizon_s=pick.horizon_s)
 
 
 #: action selectors by name: ``SELECTORS["info"]()``

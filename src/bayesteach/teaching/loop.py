@@ -88,12 +88,14 @@ class GoalFollower:
         self.goals: tuple = ()
         self.start((), 0.0)
 
-    def start(self, goals: tuple, t: float, wait_s: float | None = None) -> None:
+    def start(self, goals: tuple, t: float, wait_s: float | None = None,
+              horizon_s: float | None = None) -> None:
         """Follow ``goals`` from time ``t``; re-plan ``wait_s`` after the last (default:
-        ``params.replan_wait_s``)."""
+        ``params.replan_wait_s``), or ``horizon_s`` after ``t`` whatever the goals."""
         self.goals, self.index = tuple(goals), 0
-        self.goal_since = self.waiting_since = t
+        self.goal_since = self.waiting_since = self.started = t
         self.wait_s = self.params.replan_wait_s if wait_s is None else wait_s
+        self.horizon_s = math.inf if horizon_s is None else horizon_s
 
     def step(self, world: WorldState) -> tuple[WorldState, bool]:
         """The world one step later, and whether the robot should re-plan now."""
@@ -112,6 +114,8 @@ class GoalFollower:
                           status.value, t)
                 action, replan = STOP, True
         elif t - self.waiting_since >= self.wait_s:
+            replan = True
+        if t - self.started >= self.horizon_s:
             replan = True
         if action is STOP and world.speed == 0.0 and world.turn_rate == 0.0:
             # at rest and told to stay: the physics would return the same world
@@ -270,7 +274,7 @@ class TeachingLoop:
     def _replan(self) -> None:
         self.plan = self.selector.select(self.engine.posterior(), self.model,
                                          self.engine.context, self.snapshot(), self.rng)
-        self._follow.start(self.plan.goals, self.t, self.plan.wait_s)
+        self._follow.start(self.plan.goals, self.t, self.plan.wait_s, self.plan.horizon_s)
         log.debug("t=%.2f plan %s (%s)", self.t, self.plan.goals, self.plan.label)
 
 
