@@ -148,6 +148,7 @@ class Memory:
 
     stage: np.ndarray
     q: np.ndarray
+    q_best: np.ndarray     # the smallest q since the last press or stage change
     armed: np.ndarray
     last_face: np.ndarray
     at_target: np.ndarray
@@ -348,7 +349,7 @@ class Progress:
 
     def initial_memory(self, f: Features) -> Memory:
         stage, q, err = self._stage_q(f)
-        return Memory(stage=stage, q=q, armed=err > self._face_on,
+        return Memory(stage=stage, q=q, q_best=q.copy(), armed=err > self._face_on,
                       last_face=np.full(self.n_tasks, -np.inf),
                       at_target=(stage == PLACE) & (q <= self.params.target_mm))
 
@@ -360,9 +361,12 @@ class Progress:
         occ = np.zeros((self.n_tasks, N_OCC))
         changed = stage != mem.stage
         occ[:, CAPTURE] = changed & (stage == PLACE) & (mem.stage == REACH)
-        # progress: how much closer, within a stage, in units of progress_mm
+        # progress: new ground, how far q fell below its best since the last press (people
+        # reward improvement on what they last rewarded), within a stage, per progress_mm
         same = ~changed & (stage != OTHER)
-        occ[:, PROGRESS] = np.where(same, np.maximum(mem.q - q, 0.0), 0.0) / p.progress_mm
+        gain = np.where(same, np.maximum(mem.q_best - q, 0.0), 0.0)
+        occ[:, PROGRESS] = gain / p.progress_mm
+        q_best = np.where(same, np.minimum(mem.q_best, q), q)
         armed = mem.armed | changed
         face = armed & (err < self._face_on) & (t - mem.last_face >= p.face_gap_s)
         occ[:, FACING] = face
@@ -373,7 +377,7 @@ class Progress:
         occ[:, ARRIVE] = on & ~was
         occ[:, DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
         at_target = on | (was & (stage == PLACE) & (q <= p.target_exit_mm))
-        return Memory(stage=stage, q=q, armed=armed, last_face=last_face,
+        return Memory(stage=stage, q=q, q_best=q_best, armed=armed, last_face=last_face,
                       at_target=at_target), occ
 
     # ---- context --------------------------------------------------------------------------
@@ -467,6 +471,8 @@ class Progress:
     def accept(self, context: Context, step: PressStep) -> None:
         if step.counted:
             context.last_press = step.t
+            # the teacher's new reference: progress from here on is new ground
+            context.memory = replace(context.memory, q_best=context.memory.q.copy())
         context.m += 1
 
     # ---- reading the posterior (sections 5-6) ---------------------------------------------
