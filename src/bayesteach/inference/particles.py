@@ -800,20 +800,41 @@ class ParticleEngine(Engine):
         # reweighting only: no type is drawn; resampling waits for the next signal
         m = self.n_signals
         if self.rao_blackwellised:
-            new = self._log_v + self.model.log_watch(step, self._all_s[None, :],
-                                                     self._key[:, None])
+            f = self.model.log_watch(step, self._all_s[None, :], self._key[:, None])
+            new = self._log_v + f
         else:
-            new = self._log_w + self.model.log_watch(step, self._static, self._key)
+            f = self.model.log_watch(step, self._static, self._key)
+            new = self._log_w + f
         lse = float(logsumexp(new))
         if not np.isfinite(lse):
             raise InconsistentEvidence(m, "the watched trajectory rules out every particle")
-        return new - lse, lse
+        new = new - lse
+        # the latest type's marginal moves with the weights; a factor equal for every
+        # particle changes nothing, so the Rao-Blackwellised estimate of the signal stays
+        latest = None
+        f = np.asarray(f)
+        if m and not np.all(f == f.flat[0]):
+            latest = self._latest_given(new)
+        return (new, latest), lse
+
+    def _latest_given(self, log_w: np.ndarray) -> np.ndarray:
+        """``(T,)`` weighted share of each type among the particles' latest types ``T_m``."""
+        lw = logsumexp(log_w, axis=1) if self.rao_blackwellised else log_w
+        hist = self._history
+        nodes = np.arange(self.n_particles) if hist.pending is None else hist.pending
+        types = hist._gens[-1].lookup(nodes)      # m >= 1: the last generation is stored
+        w = exp_below(lw, lw.max())
+        latest = np.bincount(types, weights=w, minlength=self._n_types)
+        return latest / latest.sum()
 
     def _commit_watch(self, proposal: Any) -> None:
+        new, latest = proposal
         if self.rao_blackwellised:
-            self._log_v = proposal
+            self._log_v = new
         else:
-            self._log_w = proposal
+            self._log_w = new
+        if latest is not None:
+            self._latest = latest
 
     def posterior(self) -> ParticlePosterior:
         return ParticlePosterior(self)
