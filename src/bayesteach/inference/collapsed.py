@@ -110,36 +110,43 @@ class CollapsedEngine(Engine):
             new, live = new[keep], live[keep]
         lse = top + float(np.log(exp_below(new, top).sum()))
         new -= lse
-        return (new, live, self._latest_given(new, live)), lse
+        return (new, live, *self._latest_given(new, live)), lse
 
-    def _latest_given(self, log_w: np.ndarray, live: np.ndarray) -> np.ndarray | None:
+    def _latest_given(self, log_w: np.ndarray, live: np.ndarray
+                      ) -> tuple[np.ndarray | None, tuple[int, np.ndarray] | None]:
         """``P(T_m = t | everything so far)`` for the table ``log_w`` over statics ``live``.
 
         The watched evidence reweights the merge classes, so the latest type's marginal moves
         with them: every class with key >= 1 has ``T_m = a``; within ``(s, 0)``, ``T_m`` is
-        a non-absorbing type with probability ``∝ open_m[s, t]`` (the later factors depend on
-        ``(s, 0)`` only).
+        a non-absorbing type with probability ``cond[s, t] ∝ open_m[s, t]`` (the later
+        factors depend on ``(s, 0)`` only). ``cond`` is the same for every watched state
+        until the next signal: returned with ``m`` for :meth:`_commit_watch` to keep.
         """
         m, a = self.n_signals, self.model.absorbing_type
         if m == 0:
-            return None
+            return None, None
         cols = self._nonabs if a is not None else np.arange(len(self.model.type_names))
-        f = self._open[m - 1][live][:, cols]                          # (live, T or T - 1)
-        top = f.max(axis=1, keepdims=True)
-        top[~np.isfinite(top)] = 0.0
-        cond = exp_below(f, top)
-        norm = cond.sum(axis=1, keepdims=True)
-        np.divide(cond, norm, out=cond, where=norm > 0)
+        cached = getattr(self, "_watch_cond", None)
+        if cached is not None and cached[0] == m:
+            cond = cached[1]
+        else:
+            f = self._open[m - 1][:, cols]                            # (S, T or T - 1)
+            top = f.max(axis=1, keepdims=True)
+            top[~np.isfinite(top)] = 0.0
+            cond = exp_below(f, top)
+            norm = cond.sum(axis=1, keepdims=True)
+            np.divide(cond, norm, out=cond, where=norm > 0)
+            cached = (m, cond)
         latest = np.zeros(len(self.model.type_names))
-        latest[cols] = np.exp(log_w[:, 0]) @ cond
+        latest[cols] = np.exp(log_w[:, 0]) @ cond[live]
         if a is not None:
             latest[a] = np.exp(log_w[:, 1:]).sum()
-        return latest / latest.sum()
+        return latest / latest.sum(), cached
 
     def _commit_watch(self, proposal: Any) -> None:
-        self._log_w, self._live, latest = proposal
+        self._log_w, self._live, latest, cached = proposal
         if latest is not None:
-            self._latest = latest
+            self._latest, self._watch_cond = latest, cached
 
     def posterior(self) -> _CollapsedPosterior:
         return _CollapsedPosterior(self)
