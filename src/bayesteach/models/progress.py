@@ -79,6 +79,10 @@ class ProgressParams:
     face_off_deg: float = 35.0
     face_gap_s: float = 6.0
     progress_mm: float = 150.0
+    #: progress made while not heading the way it goes (more than progress_heading_deg off)
+    #: counts this much: many people reward the robot *going to* the ball, not backing up
+    progress_heading_deg: float = 45.0
+    progress_off_heading: float = 0.25
     target_mm: float = 40.0
     target_exit_mm: float = 55.0
     target_repeat_s: float = 5.0
@@ -276,6 +280,7 @@ class Progress:
         self._log_prior = self._make_log_prior()
         self._face_on = math.radians(p.face_on_deg)
         self._face_off = math.radians(p.face_off_deg)
+        self._progress_heading = math.radians(p.progress_heading_deg)
 
     @classmethod
     def for_balls(cls, n_balls: int) -> Progress:
@@ -343,12 +348,13 @@ class Progress:
         q = np.where(place, np.abs(s_now - sep), f.sep[0, mov])
         th_wrt = f.theta[wrt]
         face_place = np.where(s_now > sep, th_wrt, math.pi - th_wrt)
-        err = np.where(reach, f.theta[mov], face_place)
-        err = np.where((stage == OTHER) | (place & (q <= self.params.target_mm)), np.inf, err)
-        return stage, q, err
+        heading = np.where(reach, f.theta[mov], face_place)
+        err = np.where((stage == OTHER) | (place & (q <= self.params.target_mm)), np.inf,
+                       heading)
+        return stage, q, err, heading
 
     def initial_memory(self, f: Features) -> Memory:
-        stage, q, err = self._stage_q(f)
+        stage, q, err, _ = self._stage_q(f)
         return Memory(stage=stage, q=q, q_best=q.copy(), armed=err > self._face_on,
                       last_face=np.full(self.n_tasks, -np.inf),
                       at_target=(stage == PLACE) & (q <= self.params.target_mm))
@@ -357,7 +363,7 @@ class Progress:
                ) -> tuple[Memory, np.ndarray]:
         """Occasions at a state seen at ``t``, ``dt`` after the last: memory, ``(NT, O)``."""
         p = self.params
-        stage, q, err = self._stage_q(f)
+        stage, q, err, heading = self._stage_q(f)
         occ = np.zeros((self.n_tasks, N_OCC))
         changed = stage != mem.stage
         occ[:, CAPTURE] = changed & (stage == PLACE) & (mem.stage == REACH)
@@ -365,7 +371,8 @@ class Progress:
         # reward improvement on what they last rewarded), within a stage, per progress_mm
         same = ~changed & (stage != OTHER)
         gain = np.where(same, np.maximum(mem.q_best - q, 0.0), 0.0)
-        occ[:, PROGRESS] = gain / p.progress_mm
+        weight = np.where(heading <= self._progress_heading, 1.0, p.progress_off_heading)
+        occ[:, PROGRESS] = gain * weight / p.progress_mm
         q_best = np.where(same, np.minimum(mem.q_best, q), q)
         armed = mem.armed | changed
         face = armed & (err < self._face_on) & (t - mem.last_face >= p.face_gap_s)
@@ -482,20 +489,29 @@ class Progress:
         return p / p.sum()
 
     def learned_task(self, posterior: Posterior, context: Any = None) -> LearnedTask:
-        """Mov*, WRT*: the most probable pair; d*: the posterior mean separation given it."""
+        """The task most probably right to within ``confident_within_mm`` (section 5).
+
+        The Bayes choice for "Mov, WRT right and the separation within w = 50 mm": the pair
+        and separation d maximising ``P(pair, |sep - d| <= w)``. ``probability`` is P(pair).
+        """
+        p = self.params
         pt = self.task_probs(posterior).reshape(self.n_pairs, -1)
         pair_p = pt.sum(axis=1)
-        order = np.argsort(pair_p)[::-1]
-        best = int(order[0])
-        cond = pt[best] / pair_p[best]
-        d = float(cond @ self.separations)
-        near = float(cond[np.abs(self.separations - d) <= self.params.confident_within_mm].sum())
-        runner = float(pair_p[order[1]]) if order.size > 1 else 0.0
-        confident = (pair_p[best] >= self.params.confident_odds * runner
-                     and near >= self.params.confident_mass)
+        half = int(math.floor(p.confident_within_mm / p.sep_step_mm + 1e-9))
+        c = np.cumsum(np.pad(pt, ((0, 0), (1, 0))), axis=1)          # (pairs, n_sep + 1)
+        n = self.separations.size
+        lo = np.clip(np.arange(n) - half, 0, n)
+        hi = np.clip(np.arange(n) + half + 1, 0, n)
+        window = c[:, hi] - c[:, lo]                                  # P(pair, |sep - d| <= w)
+        best, j = np.unravel_index(int(np.argmax(window)), window.shape)
+        others = np.delete(pair_p, best)
+        runner = float(others.max()) if others.size else 0.0
+        near = float(window[best, j] / pair_p[best])
+        confident = (pair_p[best] >= p.confident_odds * runner
+                     and near >= p.confident_mass)
         mov, wrt = (int(v) for v in self.pairs[best])
-        return LearnedTask(mov=mov, wrt=wrt, distance_mm=d, probability=float(pair_p[best]),
-                           confident=bool(confident))
+        return LearnedTask(mov=mov, wrt=wrt, distance_mm=float(self.separations[j]),
+                           probability=float(pair_p[best]), confident=bool(confident))
 
     def separation_curve(self, posterior: Posterior, mov: int | None = None,
                          wrt: int | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -171,13 +171,17 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
         return sorted({round(x, 0) for x in [*qs, now - 150.0, now + 150.0]
                        if x >= seps[0] - 1e-9 and abs(x - now) > 30.0})
 
-    # the most probable task's next step (exploit)
+    # the most probable task's next step (exploit), toward the median separation given the
+    # pair: after a press on the way, "here" and "farther on" both remain; the median goes on
+    # (the mode would go back to where the last press came, every time)
+    values, p_sep = model.separation_curve(posterior, lt.mov, lt.wrt)
+    median = float(values[min(np.searchsorted(np.cumsum(p_sep), 0.5), values.size - 1)])
     if lt.mov >= 1 and held != lt.mov:
         out.append(capture(snap, t0, lt.mov, k, exploit=True))
     elif lt.mov >= 1:
-        out.append(carry(snap, t0, lt.wrt, lt.distance_mm, k, exploit=True))
+        out.append(carry(snap, t0, lt.wrt, median, k, exploit=True))
     elif held == 0:
-        out.append(approach(snap, t0, lt.wrt, lt.distance_mm, k, exploit=True))
+        out.append(approach(snap, t0, lt.wrt, median, k, exploit=True))
     # probes
     if held == 0:
         for j in range(1, b + 1):
