@@ -681,7 +681,7 @@ def check_engine(engine: str | Callable[..., Engine], model: Any, start: Any,
                 f"{name} at {where}: impossible static hypotheses " \
                 f"{np.flatnonzero(ruled_out & (p > 0))[:10]} have positive probability"
         z = ref.log_evidence
-        dz = abs(eng.log_evidence - z) / max(1.0, abs(z))
+        dz = float(abs(eng.log_evidence - z) / max(1.0, abs(z)))
         err["log_evidence"] = max(err["log_evidence"], dz)
         assert dz <= z_tol, \
             f"{name} at {where}: log evidence {eng.log_evidence!r}, reference {z!r}"
@@ -721,6 +721,9 @@ def check_engine(engine: str | Callable[..., Engine], model: Any, start: Any,
     compare("the start", True)
     for i, (kind, obs) in enumerate(observations):
         where = f"observation {i} ({kind}, after {ref.m} signals)"
+        if kind not in (SIGNAL, WATCH):
+            raise ValueError(f"observation {i}: kind must be {SIGNAL!r} or {WATCH!r}, "
+                             f"got {kind!r}")
         before = _engine_state(eng)
         try:
             ok = ref.update(obs) if kind == SIGNAL else ref.watch(obs)
