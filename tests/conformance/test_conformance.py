@@ -135,9 +135,6 @@ def test_particles_lose_merge_classes_on_some_woodward2009_sessions(seed):
                  options=engine_options("particles", model))
 
 
-@pytest.mark.xfail(strict=True, reason="bug: woodward2009 prepare() grows the context's "
-                   "Context._inv cache (Context.inv_count) at signal 17: prepare must not "
-                   "change the context (inference/protocol.py)")
 def test_woodward2009_prepare_leaves_a_long_context_alone():
     model = make_model("woodward2009", 3)
     start, snaps = random_session(np.random.default_rng(0), 3, 20)

@@ -160,6 +160,10 @@ class Memory:
     def copy(self) -> Memory:
         return Memory(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
 
+    def take(self, tasks: np.ndarray) -> Memory:
+        """The memory of the tasks ``tasks`` only."""
+        return Memory(**{f.name: getattr(self, f.name)[tasks] for f in fields(self)})
+
 
 @dataclass(frozen=True, eq=False)
 class Occasions:
@@ -335,9 +339,13 @@ class Progress:
         return np.where(inside[..., None], pdf / self._cdf_mass, 0.0)
 
     # ---- occasions (section 3) ------------------------------------------------------------
-    def _stage_q(self, f: Features) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per task: stage, progress quantity q and the facing error (inf: no facing)."""
+    def _stage_q(self, f: Features, tasks: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per task (or per task of ``tasks``): stage, progress quantity q, the facing error
+        (inf: no facing occasion possible) and the heading error of the way to progress."""
         mov, wrt, sep = self.mov_t, self.wrt_t, self.sep_t
+        if tasks is not None:
+            mov, wrt, sep = mov[tasks], wrt[tasks], sep[tasks]
         held = f.held
         place = (mov == 0) | (mov == held)
         # [choice] holding another ball is still reaching for Mov: a person rewards facing and
@@ -359,12 +367,15 @@ class Progress:
                       last_face=np.full(self.n_tasks, -np.inf),
                       at_target=(stage == PLACE) & (q <= self.params.target_mm))
 
-    def detect(self, mem: Memory, f: Features, t: float, dt: float
-               ) -> tuple[Memory, np.ndarray]:
-        """Occasions at a state seen at ``t``, ``dt`` after the last: memory, ``(NT, O)``."""
+    def detect(self, mem: Memory, f: Features, t: float, dt: float,
+               tasks: np.ndarray | None = None) -> tuple[Memory, np.ndarray]:
+        """Occasions at a state seen at ``t``, ``dt`` after the last: memory, ``(NT, O)``.
+
+        With ``tasks``, only for those tasks (``mem`` then holds just them).
+        """
         p = self.params
-        stage, q, err, heading = self._stage_q(f)
-        occ = np.zeros((self.n_tasks, N_OCC))
+        stage, q, err, heading = self._stage_q(f, tasks)
+        occ = np.zeros((stage.size, N_OCC))
         changed = stage != mem.stage
         occ[:, CAPTURE] = changed & (stage == PLACE) & (mem.stage == REACH)
         # progress: new ground, how far q fell below its best since the last press (people
@@ -398,7 +409,7 @@ class Progress:
     def _rates(self, occ: Occasions, values: np.ndarray) -> np.ndarray:
         """``(D, NT, O)``: ``sum_i values[i, d] * occ[i]`` (``values``: (W, D))."""
         if not occ.t.size:
-            return np.zeros((values.shape[-1], self.n_tasks, N_OCC))
+            return np.zeros((values.shape[-1], occ.occ.shape[1], N_OCC))
         return np.tensordot(values, occ.occ, axes=(0, 0))
 
     def _per_hypothesis(self, m: np.ndarray) -> np.ndarray:
@@ -410,7 +421,7 @@ class Progress:
         n_mu, n_sty = self._c.shape[:2]
         # (MU*STY, O) @ (O, D*NT) -> (MU, STY, D, NT) -> (NT, MU, STY, D)
         r = (self._c.reshape(n_mu * n_sty, N_OCC) @ m.transpose(2, 0, 1).reshape(N_OCC, -1))
-        r = r.reshape(n_mu, n_sty, m.shape[0], self.n_tasks).transpose(3, 0, 1, 2)
+        r = r.reshape(n_mu, n_sty, m.shape[0], m.shape[1]).transpose(3, 0, 1, 2)
         return (r[:, :, None] + self._eps[None, None, :, None, None] * dt).ravel()
 
     def prepare_watch(self, context: Context, observation: Any) -> WatchStep:
@@ -547,24 +558,34 @@ class Progress:
 
     # ---- predicted presses (section 6) ----------------------------------------------------
     def silence_log_prob(self, context: Context, frames: list[tuple[float, Any]],
-                         tail_s: float = 2.0) -> np.ndarray:
+                         tail_s: float = 2.0, tasks: np.ndarray | None = None) -> np.ndarray:
         """``(S,)`` log P(no press while the world goes through ``frames`` and ``tail_s`` more).
 
         ``frames`` are ``(t, snapshot-like)`` predictions after ``context.t``. Counts the
         occasions already seen (their remaining delay mass) and those the frames would raise.
+        With ``tasks`` (sorted task indices), only hypotheses of those tasks are computed; the
+        others get the mistakes-only value.
         """
         t0 = context.t if context.t is not None else 0.0
         t_end = (frames[-1][0] if frames else t0) + tail_s
-        recent = context.recent
-        mem = context.memory
+        recent, mem = context.recent, context.memory
+        if tasks is not None:
+            recent = Occasions(recent.t, recent.occ[:, tasks])
+            mem = mem.take(tasks)
         t_prev = t0
         for t, snap in frames:
-            mem, occ = self.detect(mem, Features.of(snap), t, t - t_prev)
+            mem, occ = self.detect(mem, Features.of(snap), t, t - t_prev, tasks)
             t_prev = t
             recent = recent.plus(Occasions.of(t, occ))
         mass = self._rates(recent, self.delay_cdf(t_end - recent.t)
                            - self.delay_cdf(t0 - recent.t))
-        return -self._integral(mass, t_end - t0)
+        log_sil = -self._integral(mass, t_end - t0)
+        if tasks is None:
+            return log_sil
+        out = np.broadcast_to(-self._eps[None, None, :, None, None] * (t_end - t0),
+                              (self.n_tasks, *self.habit_shape)).copy()
+        out[tasks] = log_sil.reshape(tasks.size, *self.habit_shape)
+        return out.ravel()
 
     @property
     def task_index(self) -> np.ndarray:
@@ -579,7 +600,7 @@ class Progress:
 
     def press_log_silence(self, context: Context, behaviour: Any) -> np.ndarray:
         """``(S,)`` log P(no press | hypothesis) if the robot does ``behaviour``."""
-        return self.silence_log_prob(context, behaviour.frames)
+        return self.silence_log_prob(context, behaviour.frames, tasks=behaviour.tasks)
 
     # ---- internals ------------------------------------------------------------------------
     def _snapshot(self, observation: Any) -> Snapshot:

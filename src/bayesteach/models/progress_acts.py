@@ -10,7 +10,7 @@ turns a forecast into the probability of a press under every hypothesis; the sel
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -29,8 +29,8 @@ class Kinematics:
     speed_mm_s: float = 200.0
     turn_rad_s: float = 2.0
     ring_mm: float = 150.0          # robot centre to a held ball's centre
-    frame_s: float = 0.2            # the recording rate of the watched trajectory
-    max_frames: int = 30            # forecast at most this far ahead (6 s)
+    frame_s: float = 0.4            # forecast step
+    max_frames: int = 15            # forecast at most this far ahead (6 s)
     min_carry_mm: float = 90.0
     min_approach_mm: float = 160.0
 
@@ -46,6 +46,7 @@ class Behaviour:
     exploit: bool = False             # acting out the most probable task
     wait_s: float = 1.5               # hold this long after the goals, for a late press
     horizon_s: float | None = None    # re-plan after this long (the forecast's end)
+    tasks: np.ndarray | None = None   # the tasks worth forecasting (None: all)
 
 
 def _poses(start: np.ndarray, target_xy: np.ndarray, face_xy: np.ndarray | None,
@@ -153,11 +154,22 @@ def release(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
 
 
 def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
-               k: Kinematics | None = None) -> list[Behaviour]:
+               k: Kinematics | None = None, relevant: float = 1e-3) -> list[Behaviour]:
     """Candidates (section 7): the most probable task's next step and informative probes."""
     k = k if k is not None else Kinematics()
     t0 = context.t if context.t is not None else 0.0
     lt = model.learned_task(posterior, context)
+    # forecast only tasks that still matter, and probe only balls and pairs that do
+    p_task = model.task_probs(posterior)
+    tasks = np.flatnonzero(p_task >= relevant * p_task.max())
+    p_pair = p_task.reshape(model.n_pairs, -1).sum(axis=1)
+    p_mov = np.bincount(model.pairs[:, 0], weights=p_pair, minlength=snap.n_balls + 1)
+
+    def worth(mov: int, wrt: int | None = None) -> bool:
+        if wrt is None:
+            return p_mov[mov] >= relevant
+        row = np.flatnonzero((model.pairs[:, 0] == mov) & (model.pairs[:, 1] == wrt))
+        return p_pair[row[0]] >= relevant
     b = snap.n_balls
     held = snap.held
     seps, _ = model.separation_curve(posterior)
@@ -185,21 +197,22 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
     # probes
     if held == 0:
         for j in range(1, b + 1):
-            if snap.n_balls and abs(float(wrap_angle(
-                    math.atan2(*(snap.balls[j - 1] - snap.robot[:2])[::-1]) - snap.robot[2]))
-                    ) > math.radians(30):
-                out.append(face(snap, t0, j, k))
-            out.append(capture(snap, t0, j, k))
-            now = float(np.hypot(*(snap.balls[j - 1] - snap.robot[:2])))
-            for s in sep_probes(0, j, now):
-                if s >= k.min_approach_mm:
-                    out.append(approach(snap, t0, j, s, k))
+            if worth(j):
+                bearing = math.atan2(*(snap.balls[j - 1] - snap.robot[:2])[::-1])
+                if abs(float(wrap_angle(bearing - snap.robot[2]))) > math.radians(30):
+                    out.append(face(snap, t0, j, k))
+                out.append(capture(snap, t0, j, k))
+            if worth(0, j):
+                now = float(np.hypot(*(snap.balls[j - 1] - snap.robot[:2])))
+                for s in sep_probes(0, j, now):
+                    if s >= k.min_approach_mm:
+                        out.append(approach(snap, t0, j, s, k))
     else:
         for j in range(1, b + 1):
-            if j == held:
+            if j == held or not worth(held, j):
                 continue
             now = float(np.hypot(*(snap.balls[held - 1] - snap.balls[j - 1])))
             for s in sep_probes(held, j, now):
                 out.append(carry(snap, t0, j, s, k))
         out.append(release(snap, t0, k))
-    return out
+    return [replace(bh, tasks=tasks) for bh in out]

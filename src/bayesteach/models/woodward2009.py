@@ -157,9 +157,10 @@ class Context:
 
     def inv_count(self, m: int) -> np.ndarray:
         """``(m,)`` view ``1 / (m - f + 2)`` for keys f = 1..m (count of finals incl. signal i)."""
-        if self._inv.size < m + 2:
-            self._inv = 1.0 / np.arange(1, 2 * m + 3)
-        return self._inv[m:0:-1]
+        inv = self._inv
+        if inv.size < m + 2:
+            inv = 1.0 / np.arange(1, m + 3)   # prepare must not change the context: no caching
+        return inv[m:0:-1]
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,6 +312,8 @@ class Woodward2009:
         context.pair_sep[m] = step.features.sep[self._mov, self._wrt]
         context.m = m + 1
         context.prev = step.features
+        if context._inv.size < context.m + 2:
+            context._inv = 1.0 / np.arange(1, 2 * context.m + 3)
 
     # ---- prediction (action selection, VI.J) -------------------------------------------
     def sample_next(self, static: int, key: int, context: Context,
