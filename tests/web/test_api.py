@@ -95,7 +95,18 @@ def test_a_taught_session_is_listed_replayed_and_downloadable(client, tmp_path):
         assert rep["mov"] == pytest.approx(sig["report"]["mov"], abs=1e-12)
         assert rep["wrt"] == pytest.approx(sig["report"]["wrt"], abs=1e-12)
     assert replay["states"][0]["t"] == 0.0
-    assert replay["learned"]["text"] == signals[-1]["learned"]["text"]
+    # the belief right after the last signal is the one the live page showed then (later
+    # states may still change it: a model may read silence as evidence)
+    after = [b for b in replay["beliefs"] if b["signal"] == len(signals)][0]
+    assert after["belief"]["learned"]["text"] == signals[-1]["learned"]["text"]
+    for mine, live in zip(after["belief"]["panels"], signals[-1]["belief"]["panels"],
+                          strict=True):
+        assert mine["name"] == live["name"] and mine["values"] == live["values"]
+        assert mine["probs"] == pytest.approx(live["probs"], abs=1e-9)
+    assert replay["model"] == row["meta"]["model"]
+    assert len(replay["readings"]) == len(replay["reports"]) == 2
+    for mine, live in zip(replay["readings"][-1], signals[-1]["reading"], strict=True):
+        assert mine["type"] == live["type"] and mine["p"] == pytest.approx(live["p"], abs=1e-9)
 
     r = client.get(f"/api/sessions/{row['id']}/file")
     assert r.status_code == 200 and r.headers["content-type"].startswith("application/x-ndjson")

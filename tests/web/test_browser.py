@@ -13,9 +13,12 @@ import time
 import pytest
 from playwright.sync_api import expect, sync_playwright
 
-from bayesteach.web.screenshot import launch_chromium, take_screenshot
+from bayesteach.models import MODELS
+from bayesteach.web.screenshot import launch_chromium, running_server, take_screenshot
 
-LEARNED = re.compile(r"^move (ball \d|the robot itself) to \d+ cm from ball \d, \d+ % sure$")
+# the model's own words (model.describe) and how sure
+LEARNED = re.compile(r"^move (ball \d|the robot itself) to (\d+ mm|some distance) from ball \d, "
+                     r"\d+ % sure$")
 
 
 @pytest.fixture(scope="module")
@@ -223,3 +226,43 @@ def test_screenshot_mid_teaching(browser, server, tmp_path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = struct.unpack(">II", data[16:24])
     assert width == 1440 and height >= 900 and len(data) > 50_000
+
+
+@pytest.fixture(scope="module")
+def progress_server(tmp_path_factory):
+    """A server whose tabs learn with the ``progress`` model (whatever the default is)."""
+    with running_server(tmp_path_factory.mktemp("progress") / "sessions.db",
+                        model="progress") as url:
+        yield url
+
+
+def test_the_separation_curve_and_the_press_reading_render(page, progress_server):
+    page.goto(f"{progress_server}/?seed=5&layout=paper&speed=2")
+    expect(page.get_by_test_id("mode")).to_have_text("teaching")
+    expect(page.get_by_test_id("model")).to_have_value("progress")
+    options = page.locator("#model option").all_text_contents()
+    assert set(MODELS) <= set(options)
+    model = MODELS["progress"].for_balls(3)
+    # a panel per task variable: bars for mov and wrt, a curve for the separation
+    for name in model.task_names:
+        expect(page.get_by_test_id(f"panel-{name}")).to_be_visible()
+    expect(page.get_by_test_id("p-mov-0")).not_to_have_text("")
+    curve = page.get_by_test_id("curve-separation")
+    expect(curve).to_have_attribute("data-points", str(len(model.separations)))
+    peak0 = float(curve.get_attribute("data-peak"))
+    assert peak0 < 0.1
+    expect(page.get_by_test_id("plan")).to_contain_text("Doing now: ")
+    count = page.get_by_test_id("signal-count")
+    for i in (1, 2, 3):
+        page.wait_for_timeout(700)
+        page.keyboard.press("Space")
+        expect(count).to_have_text(str(i))
+    reading = page.get_by_test_id("reading")
+    expect(reading).to_have_text(re.compile(r"^Reward 3 read as: [a-z]+ \d+ %(, [a-z]+ \d+ %)*$"))
+    words = {w for w in re.findall(r"([a-z]+) \d+ %", reading.text_content())}
+    assert words <= set(model.type_names)
+    assert "given " in page.locator("#given-separation").text_content()
+    wait_until(lambda: float(curve.get_attribute("data-peak")) != peak0)
+    learned = page.get_by_test_id("learned")
+    assert LEARNED.match(learned.text_content().removeprefix("so far: ")), \
+        learned.text_content()

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from bayesteach.models import LearnedTask
+from bayesteach.models import MODELS, LearnedTask
 from bayesteach.session import EndEvent, SignalEvent, session_lines
 from bayesteach.store import Store
 from bayesteach.teaching import TEACHERS, Task, simulate
@@ -95,11 +95,16 @@ def test_frames_describe_the_world():
 
 
 # ---- rewards ---------------------------------------------------------------------------------
-def test_reward_updates_the_posterior():
-    s = LiveSession(None, seed=2)
-    prior = s.hello()["prior"]
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_reward_updates_the_posterior(model):
+    s = LiveSession(None, seed=2, model=model)
+    panels = {p["name"]: p for p in s.hello()["belief"]["panels"]}
+    prior = {"mov": {str(v): p for v, p in zip(panels["mov"]["values"], panels["mov"]["probs"],
+                                                strict=True)}}
+    # both models: uniform over the (mov, wrt) pairs, so P(mov = 0) = 3/9
     assert prior["mov"] == pytest.approx({"0": 1 / 3, "1": 2 / 9, "2": 2 / 9, "3": 2 / 9})
-    assert s.hello()["max_entropy_bits"] == {"mov": 2.0, "wrt": math.log2(3)}
+    assert panels["mov"]["max_entropy_bits"] == 2.0
+    assert panels["wrt"]["max_entropy_bits"] == pytest.approx(math.log2(3))
     run(s, 4.0)
     (sig,) = s.handle(REWARD)
     rep = sig["report"]
@@ -195,7 +200,8 @@ def test_watching_the_shaping_teacher_reproduces_simulate():
             s.advance(1.0)
             s.handle(msg('{"type": "pause", "paused": false}'))
     assert len(signals) >= 3
-    result = simulate(task, TEACHERS["shaping"](task, np.random.default_rng([seed, 1])), seed)
+    result = simulate(task, TEACHERS["shaping"](task, np.random.default_rng([seed, 1])), seed,
+                      model=s.model_name)
     for sig, rep in zip(signals[:3], result.reports, strict=False):
         assert sig["by"] == "teacher" and sig["reason"]
         assert sig["report"]["t"] == pytest.approx(rep.t, abs=1e-9)
@@ -240,7 +246,8 @@ def test_finish_executes_the_learned_task_from_the_start_layout():
     learned, execution = s.finish()
     assert learned["signals"] == 7 and learned["session_id"] is None
     lt = s.loop.learned()
-    assert learned["learned"]["text"] == describe_learned(lt)
+    assert learned["learned"]["text"] == describe_learned(lt, s.loop.model)
+    assert learned["learned"]["describe"] == s.loop.model.describe(lt)
     assert lt.distance_mm is not None and execution["status"] == "reached"
     states = execution["states"]
     assert states[0]["t"] == 0.0 and states[0]["balls"] == s.hello()["balls"]

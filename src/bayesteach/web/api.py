@@ -3,8 +3,11 @@
 ``GET /api/sessions``
     Every stored session, newest first (:class:`SessionSummary`).
 ``GET /api/sessions/{id}/replay``
-    The trajectory, the signals and the posterior after each of them
-    (:func:`bayesteach.replay.infer_session`), for the page to replay (:class:`Replay`).
+    The trajectory, the signals and the posterior after each of them (as
+    :func:`bayesteach.replay.infer_session` reports it, with the model and engine the session
+    was taught with), how the model read each press, and the belief panels
+    (:mod:`bayesteach.web.belief`) after each signal and once a second in between, for the
+    page to replay (:class:`Replay`).
 ``GET /api/sessions/{id}/file``
     The session file (JSON Lines, session-format.md) as an attachment
     ``bayesteach-session-{id}.jsonl``.
@@ -25,16 +28,25 @@ from fastapi import APIRouter, HTTPException, Path, Request
 from fastapi.responses import Response
 from pydantic import BaseModel
 
-from ..replay import infer_session
-from ..session import SessionFormatError, session_lines
+from ..inference import InconsistentEvidence
+from ..replay import SignalReport, make_engine, make_model, signal_report
+from ..session import SessionFormatError, SignalEvent, StateEvent, session_lines
 from ..store import Store, StoreError, UnknownSessionError
-from .live import learned_json, state_json
+from .belief import belief_json, learned_json, reading_json
+from .live import state_json
 
-__all__ = ["router", "SessionSummary", "Replay", "Status"]
+__all__ = ["LEGACY_MODEL", "Replay", "SessionSummary", "Status", "replay_timeline", "router"]
 
 log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/api", tags=["sessions"])
+
+LEGACY_MODEL = "woodward2009"
+"""The model of a stored session whose header names none: the web app taught with the
+paper's model before sessions recorded theirs."""
+
+BELIEF_EVERY_S = 1.0
+"""A replay's belief panels between signals, once per this much session time."""
 
 SessionId = Path(ge=1, le=2**63 - 1, description="a session's id in the store")
 
@@ -75,7 +87,9 @@ class LearnedModel(BaseModel):
     wrt: int
     distance_mm: float | None
     probability: float
+    confident: bool = False
     text: str
+    describe: str | None = None
 
 
 class Replay(BaseModel):
@@ -88,6 +102,9 @@ class Replay(BaseModel):
     states: list[StateModel]
     signals: list[SignalModel]
     reports: list[dict[str, Any]]
+    readings: list[list[dict[str, Any]]]
+    beliefs: list[dict[str, Any]]
+    model: str
     learned: LearnedModel
     ended: bool
 
@@ -133,15 +150,73 @@ def replay(request: Request, session_id: int = SessionId) -> Replay:
     session = _get(request, session_id)
     if not session.events:
         raise HTTPException(status_code=409, detail=f"session {session_id} has no events yet")
-    report = infer_session(session)
     header = session.header
+    try:
+        timeline = replay_timeline(session)
+    except (KeyError, ValueError, TypeError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        raise HTTPException(status_code=409,
+                            detail=f"session {session_id} cannot be replayed: {msg}") from None
     return Replay(
         id=session_id, room=list(header.room), n_balls=header.n_balls, meta=header.meta,
         states=[StateModel(t=ev.t, **state_json(ev.snapshot)) for ev in session.states],
         signals=[SignalModel(t=ev.t, kind=ev.kind, **state_json(ev.snapshot))
                  for ev in session.signals(kind=None)],
-        reports=[rep.to_json() for rep in report.signals],
-        learned=LearnedModel(**learned_json(report.learned)), ended=session.ended)
+        reports=[rep.to_json() for rep in timeline["reports"]],
+        readings=timeline["readings"], beliefs=timeline["beliefs"],
+        model=timeline["model"], learned=LearnedModel(**timeline["learned"]),
+        ended=session.ended)
+
+
+def replay_timeline(session: Any) -> dict[str, Any]:
+    """Filter ``session`` with the model and engine it was taught with, as the live loop did.
+
+    The same steps as :func:`bayesteach.replay.infer_session` (state events watched, known
+    signals updated, inconsistent ones reported as rejected), plus the belief panels at the
+    start, after every signal and every :data:`BELIEF_EVERY_S` of session time.
+
+    Returns
+    -------
+    dict
+        ``model``, ``reports`` (SignalReport), ``readings`` (one per report), ``beliefs``
+        (``[{t, signal, belief}]``, ``signal`` the reports so far), ``learned`` (json).
+    """
+    meta = session.header.meta
+    name = str(meta.get("model") or LEGACY_MODEL)
+    model = make_model(name, session.header.n_balls)
+    engine = make_engine(str(meta.get("engine") or "collapsed"), model, session.start)
+    known = getattr(model, "signal_kinds", frozenset({"reward"}))
+    reports: list[SignalReport] = []
+    readings: list[list[dict[str, Any]]] = []
+    beliefs: list[dict[str, Any]] = []
+
+    def snap(t: float) -> None:
+        beliefs.append({"t": t, "signal": len(reports),
+                        "belief": belief_json(model, engine.posterior(), engine.context)})
+
+    t0 = session.events[0].t if session.events else 0.0
+    snap(t0)
+    for ev in session.events:
+        if isinstance(ev, StateEvent):
+            engine.watch(ev)
+            if ev.t - beliefs[-1]["t"] >= BELIEF_EVERY_S - 1e-9:
+                snap(ev.t)
+            continue
+        if not isinstance(ev, SignalEvent) or ev.kind not in known:
+            continue
+        index = len(reports) + 1
+        try:
+            engine.update(ev)
+        except InconsistentEvidence as exc:
+            rep = SignalReport(signal=index, t=ev.t, accepted=False, reason=str(exc))
+        else:
+            rep = signal_report(index, ev.t, engine)
+        reports.append(rep)
+        readings.append(reading_json(rep.type if rep.accepted else None))
+        snap(ev.t)
+    post = engine.posterior()
+    return {"model": name, "reports": reports, "readings": readings, "beliefs": beliefs,
+            "learned": learned_json(model.learned_task(post, engine.context), model)}
 
 
 @router.get("/sessions/{session_id}/file", response_class=Response,

@@ -14,10 +14,11 @@ Routes
 Concurrency. Each WebSocket has two coroutines on the server's event loop: a *clock* that
 every 1/25 s advances its world by the simulated time that passed (times the speed) and
 sends a ``frame``, and a *reader* that carries out the tab's requests. They share an
-:class:`asyncio.Lock`, so requests and frames never interleave inside a step. Physics steps
-take tens of microseconds, so stepping on the event loop keeps 20 tabs at 25 frames/s
-on two cores; what can take longer (executing the learned task, waiting for the store)
-runs in worker threads, and store writes go through one writer thread
+:class:`asyncio.Lock`, so requests and frames never interleave inside a step. The work
+itself (physics steps, a press's inference and re-planning: 20-60 ms with the ``progress``
+model and its ``info`` selector, the belief panels, executing the learned task) runs in
+worker threads (``asyncio.to_thread``), so one tab's press never stalls the frames of the
+others; the event loop only encodes and sends. Store writes go through one writer thread
 (:class:`~bayesteach.web.live.EventWriter`).
 
 The application's only shared mutable state is its :class:`SessionRegistry`.
@@ -129,6 +130,18 @@ class _Connection:
         period = 1.0 / FRAME_HZ
         last = next_at = now()
         last_frame = -math.inf
+
+        def tick(wall_s: float, since_frame: float) -> tuple[list[Any], bool, Any]:
+            # in a worker thread: the simulated teacher's presses, done?, the frame or None
+            signals = live.advance(wall_s)
+            if live.teacher_done:
+                return signals, True, None
+            frame = None
+            if not live.finished and (live.running
+                                      or since_frame >= 1.0 / PAUSED_FRAME_HZ):
+                frame = live.frame()
+            return signals, False, frame
+
         while True:
             next_at += period
             delay = next_at - now()
@@ -138,14 +151,15 @@ class _Connection:
                 next_at = now()  # fell behind: carry on from now, do not burst
             async with self.lock:
                 t = now()
-                for msg in live.advance(t - last):
-                    await self.send(msg)
+                signals, done, frame = await asyncio.to_thread(tick, t - last,
+                                                               t - last_frame)
                 last = t
-                if live.teacher_done:
+                for msg in signals:
+                    await self.send(msg)
+                if done:
                     await self.finish()
-                elif not live.finished and (
-                        live.running or t - last_frame >= 1.0 / PAUSED_FRAME_HZ):
-                    await self.send(live.frame())
+                elif frame is not None:
+                    await self.send(frame)
                     last_frame = t
 
     async def read(self) -> None:
@@ -164,7 +178,7 @@ class _Connection:
                     if isinstance(request, Finish):
                         await self.finish()
                     else:
-                        for msg in live.handle(request):
+                        for msg in await asyncio.to_thread(live.handle, request):
                             await self.send(msg)
             except ProtocolError as exc:
                 async with self.lock:
@@ -180,7 +194,9 @@ class _Connection:
 
 
 def create_app(db: str | Path | None = None, *, speed: float = 1.0,
-               max_sessions: int = 64, store: Store | None = None) -> FastAPI:
+               max_sessions: int = 64, store: Store | None = None,
+               model: str | None = None, engine: str = "collapsed",
+               selector: str | None = None) -> FastAPI:
     """The bayesteach web application.
 
     Parameters
@@ -194,16 +210,31 @@ def create_app(db: str | Path | None = None, *, speed: float = 1.0,
         Concurrent teaching tabs allowed.
     store : Store, optional
         An open store to use instead of ``db`` (left open at shutdown).
+    model : str, optional
+        The model of every new tab (a registered name or an import path);
+        :data:`bayesteach.models.DEFAULT_MODEL` by default. The page may pick this one or
+        any registered model.
+    engine : str
+        The inference engine of every session.
+    selector : str, optional
+        The action selector for ``model``; by default the model's own.
 
     Returns
     -------
     FastAPI
+
+    Raises
+    ------
+    ValueError
+        A bad speed or session limit; a model, engine or selector that does not resolve
+        or does not work together (one line saying which).
     """
     if not (isinstance(speed, int | float) and math.isfinite(speed)
             and 0.0 < speed <= MAX_SPEED):
         raise ValueError(f"speed must be in (0, {MAX_SPEED:g}], got {speed!r}")
     if isinstance(max_sessions, bool) or not isinstance(max_sessions, int) or max_sessions < 1:
         raise ValueError(f"max_sessions must be an int >= 1, got {max_sessions!r}")
+    options = check_options(model, engine, selector)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -252,9 +283,10 @@ def create_app(db: str | Path | None = None, *, speed: float = 1.0,
             return
         tasks: list[asyncio.Task[None]] = []
         try:
-            conn.live = LiveSession(ws.app.state.writer, seed=seed, layout=layout,
-                                    speed=ws.app.state.speed, number=number)
-            await conn.send(conn.live.hello())
+            conn.live = await asyncio.to_thread(
+                LiveSession, ws.app.state.writer, seed=seed, layout=layout,
+                speed=ws.app.state.speed, number=number, **options)
+            await conn.send(await asyncio.to_thread(conn.live.hello))
             tasks = [asyncio.create_task(conn.clock(), name=f"bayesteach-clock-{number}"),
                      asyncio.create_task(conn.read(), name=f"bayesteach-reader-{number}")]
             done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
@@ -278,6 +310,42 @@ def create_app(db: str | Path | None = None, *, speed: float = 1.0,
             log.info("tab %d closed", number)
 
     return app
+
+
+def check_options(model: str | None, engine: str, selector: str | None) -> dict[str, Any]:
+    """The tabs' ``LiveSession`` options, checked by building one session with them.
+
+    Raises
+    ------
+    ValueError
+        One line: the model, engine or selector that does not resolve (the registry's
+        message, listing the valid names), or why they do not work together.
+    """
+    from ..inference import ENGINES
+    from ..models import DEFAULT_MODEL, MODELS
+    from ..teaching import SELECTORS
+
+    name = model if model is not None else DEFAULT_MODEL
+    options = {"model": name, "engine": engine, "selector": selector}
+    try:
+        cls = MODELS[name]
+        ENGINES[engine]
+        if selector is not None:
+            SELECTORS[selector]
+    except KeyError as exc:  # the registry's one line, listing the valid names
+        raise ValueError(exc.args[0] if exc.args else str(exc)) from exc
+    missing = [a for a in ("task_names", "value_label", "describe", "learned_task")
+               if not hasattr(cls, a)]
+    if missing:
+        raise ValueError(f"model {name!r} lacks {', '.join(missing)} (the Readout protocol, "
+                         "bayesteach.models.base) that the page needs")
+    try:
+        LiveSession(None, seed=0, **options)
+    except Exception as exc:  # any failure to build a session, in one line
+        what = f"model {name!r}, engine {engine!r}, selector {selector or 'default'!r}"
+        raise ValueError(" ".join(f"{what} do not work together: {type(exc).__name__}: "
+                                  f"{exc}".split())) from exc
+    return options
 
 
 def _same_origin(ws: WebSocket) -> bool:

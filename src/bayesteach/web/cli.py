@@ -52,6 +52,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="initial simulation speed, simulated s per s (default: 1.0)")
     p.add_argument("--max-sessions", type=int, default=64,
                    help="concurrent teaching tabs allowed (default: 64)")
+    from ..models import DEFAULT_MODEL, MODELS
+
+    # no choices=: an import path names a model outside the project
+    p.add_argument("--model", default=DEFAULT_MODEL, metavar="NAME",
+                   help=f"the model new tabs learn with: a registered one "
+                        f"({', '.join(sorted(MODELS))}) or an import path pkg.mod:Name "
+                        f"(default: {DEFAULT_MODEL}); the page can pick any registered one")
+    p.add_argument("--engine", default="collapsed", metavar="NAME",
+                   help="the inference engine (default: collapsed)")
+    p.add_argument("--selector", default=None, metavar="NAME",
+                   help="the action selector for --model (default: the model's own)")
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -59,19 +70,25 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from ..store import Store, default_db_path
-    from .app import create_app
+    from .app import check_options, create_app
 
     if not 0 <= args.port <= 65535:
         raise ValueError(f"--port must be 0..65535, got {args.port}")
+    model = getattr(args, "model", None)
+    engine = getattr(args, "engine", "collapsed")
+    selector = getattr(args, "selector", None)
+    # a bad --model, --engine or --selector: one line (ValueError), before the store opens
+    check_options(model, engine, selector)
     # open the store now, so a bad --db fails here with its message rather than at startup
     store = Store(args.db if args.db else default_db_path())
     try:
-        app = create_app(speed=args.speed, max_sessions=args.max_sessions, store=store)
+        app = create_app(speed=args.speed, max_sessions=args.max_sessions, store=store,
+                         model=model, engine=engine, selector=selector)
         if not _is_loopback(args.host):
             log.warning("listening on %s: anyone who can reach it can teach the robot and "
                         "read the stored sessions", args.host)
         print(f"bayesteach: teaching page at http://{_url_host(args.host)}:{args.port}/ "
-              f"(store {store.path}); Ctrl-C stops", flush=True)
+              f"(model {model}, store {store.path}); Ctrl-C stops", flush=True)
         uvicorn.run(app, host=args.host, port=args.port, ws_max_size=WS_MAX_BYTES,
                     log_level="warning", access_log=False, timeout_graceful_shutdown=5)
     finally:

@@ -32,12 +32,13 @@ from typing import Any
 
 import numpy as np
 
-from ..models import LearnedTask
+from ..models import DEFAULT_MODEL, MODELS
 from ..replay import SignalReport
 from ..session import Event, Header
 from ..teaching import TEACHERS, StoreSink, Task, TeachingLoop
 from ..teaching.teachers import Teacher
 from ..world.physics import WorldParams, initial, observe
+from .belief import belief_json, describe_learned, learned_json, reading_json
 from .protocol import (
     MAX_SPEED,
     MoveBall,
@@ -50,6 +51,7 @@ from .protocol import (
 )
 
 __all__ = [
+    "BELIEF_HZ",
     "FRAME_HZ",
     "PAPER_BALLS",
     "PAPER_ROBOT",
@@ -59,6 +61,7 @@ __all__ = [
     "QueuedSink",
     "describe_learned",
     "learned_json",
+    "reading_json",
     "state_json",
 ]
 
@@ -69,6 +72,10 @@ FRAME_HZ = 25.0
 
 PAUSED_FRAME_HZ = 2.0
 """Frames per second sent while paused (the world does not change)."""
+
+BELIEF_HZ = 2.0
+"""At most this many frames per second carry the belief (it changes between presses too:
+the ``progress`` model reads silence as evidence); only when it has changed."""
 
 MAX_STEP_S = 2.0
 """At most this much simulated time per :meth:`LiveSession.advance`; a stalled server
@@ -97,26 +104,6 @@ def state_json(world: Any) -> dict[str, Any]:
     return {"robot": [round(x, 1), round(y, 1), round(h, 4)],
             "balls": [[round(float(bx), 1), round(float(by), 1)] for bx, by in world.balls],
             "held": int(world.held)}
-
-
-def describe_learned(lt: LearnedTask) -> str:
-    """The learned task in words, e.g. ``"move ball 1 to 31 cm from ball 2, 93 % sure"``.
-
-    ``Mov = 0`` is the robot moving itself (model.md, "Hidden variables"); without a
-    distance yet (model.md, "The learned task": ``d*`` undefined) the sentence says so.
-    """
-    what = "the robot itself" if lt.mov == 0 else f"ball {lt.mov}"
-    sure = f"{math.floor(100 * lt.probability + 0.5)} % sure"
-    if lt.distance_mm is None:
-        return f"move {what} relative to ball {lt.wrt} (no distance yet), {sure}"
-    cm = math.floor(lt.distance_mm / 10 + 0.5)  # half up: 305 mm is 31 cm
-    return f"move {what} to {cm} cm from ball {lt.wrt}, {sure}"
-
-
-def learned_json(lt: LearnedTask) -> dict[str, Any]:
-    """``{mov, wrt, distance_mm, probability, text}`` of a learned task."""
-    return {"mov": lt.mov, "wrt": lt.wrt, "distance_mm": lt.distance_mm,
-            "probability": lt.probability, "text": describe_learned(lt)}
 
 
 def _task_json(task: Task | None) -> dict[str, Any] | None:
@@ -232,6 +219,17 @@ class LiveSession:
     world_params : WorldParams, optional
     number : int
         This connection's number on the server (for logs and the ``hello`` message).
+    model : str, optional
+        The model of the first room: a registered name or an import path
+        (``bayesteach.models.MODELS``); :data:`bayesteach.models.DEFAULT_MODEL` by default.
+    engine : str
+        The inference engine of every room.
+    selector : str, optional
+        The action selector for ``model``; None: the model's ``default_selector``. A model
+        picked later on the page always uses its own default.
+    models : sequence of str, optional
+        The models the page may pick (``new_room`` / ``watch`` with ``model``): ``model``
+        and every registered one by default. Nothing else is ever looked up for a client.
 
     Attributes
     ----------
@@ -245,10 +243,19 @@ class LiveSession:
 
     def __init__(self, writer: EventWriter | None, *, seed: int | None = None,
                  layout: str = "random", speed: float = 1.0,
-                 world_params: WorldParams | None = None, number: int = 0) -> None:
+                 world_params: WorldParams | None = None, number: int = 0,
+                 model: str | None = None, engine: str = "collapsed",
+                 selector: str | None = None, models: Any = None) -> None:
         self.writer = writer
         self.wp = world_params if world_params is not None else WorldParams()
         self.number = number
+        self.model_name = model if model is not None else DEFAULT_MODEL
+        self.engine_name = engine
+        self._selectors = {self.model_name: selector} if selector is not None else {}
+        names = list(models) if models is not None else [self.model_name, *MODELS]
+        self.models = tuple(dict.fromkeys([self.model_name, *names]))
+        self._belief_key: Any = None
+        self._belief_wall = math.inf
         self.speed = _check_speed(speed)
         self.paused = False
         root = np.random.SeedSequence(seed)
@@ -282,17 +289,32 @@ class LiveSession:
         self.teacher_name = teacher if teacher is not None else "person"
         self.teacher: Teacher | None = (
             TEACHERS[teacher](task, np.random.default_rng([seed, 1])) if teacher else None)
+        model = self.model_name
+        selector = self._selectors.get(model) or getattr(MODELS[model], "default_selector",
+                                                         "sample")
         meta: dict[str, Any] = {"client": "web", "teacher": self.teacher_name, "seed": seed,
-                                "layout": self.layout, "engine": "collapsed",
-                                "selector": "sample"}
+                                "layout": self.layout, "model": model,
+                                "engine": self.engine_name, "selector": selector}
         if task is not None:
             meta["task"] = _task_json(task)
         self.sink = self.writer.sink("web") if self.writer is not None else None
         self.loop = TeachingLoop(self._start, wp, np.random.default_rng(s_robot),
+                                 model=model, engine=self.engine_name, selector=selector,
                                  camera_rng=camera, meta=meta, sink=self.sink)
         self.finished = False
         self._debt = 0.0
-        log.info("tab %d: %s session in room %d (%s)", self.number, mode, seed, self.layout)
+        self._belief_key, self._belief_wall = None, math.inf
+        log.info("tab %d: %s session in room %d (%s), model %s", self.number, mode, seed,
+                 self.layout, model)
+
+    def _pick_model(self, name: str | None, request: str) -> None:
+        """Use model ``name`` from the next session on (one the page may pick)."""
+        if name is None:
+            return
+        if name not in self.models:
+            raise ProtocolError(f"unknown model {name!r}; valid: {', '.join(self.models)}",
+                                field="model", request=request)
+        self.model_name = name
 
     def _end_current(self) -> None:
         """Close the current teaching session (its ``end`` event) unless already closed."""
@@ -321,6 +343,7 @@ class LiveSession:
         list of dict
             ``signal`` messages of the simulated teacher's presses, in order.
         """
+        self._belief_wall += max(wall_s, 0.0)
         if not self.running:
             return []
         dt = self.wp.dt
@@ -351,17 +374,31 @@ class LiveSession:
         if by == "teacher":
             records = getattr(self.teacher, "records", None)
             reason = records[-1].reason if records else None
+        belief = self._belief()
         return {"type": "signal", "by": by, "reason": reason, "report": rep.to_json(),
                 **state_json(self.loop.snapshot()),
-                "learned": learned_json(self.loop.learned())}
+                "reading": reading_json(rep.type if rep.accepted else None),
+                "learned": belief["learned"], "belief": belief, "plan": self._plan_json()}
+
+    def _belief(self) -> dict[str, Any]:
+        """The panels and the learned task now (:func:`bayesteach.web.belief.belief_json`)."""
+        engine = self.loop.engine
+        post = engine.posterior()
+        self._belief_key = (post.n_signals, post.log_evidence)
+        self._belief_wall = 0.0
+        return belief_json(self.loop.model, post, engine.context)
+
+    def _plan_json(self) -> dict[str, Any]:
+        """What the robot is doing now, in the selector's words."""
+        plan = self.loop.plan
+        return {"label": plan.label, "showing": bool(plan.showing)}
 
     # ---- messages ----------------------------------------------------------------------------
     def hello(self) -> dict[str, Any]:
         """The ``hello`` message: everything the page needs to (re)draw this session."""
         wp, loop = self.wp, self.loop
-        post = loop.engine.posterior()
-        names = loop.model.static_names
         n = wp.n_balls
+        belief = self._belief()
         return {
             "type": "hello", "session": self.number, "seed": self.room_seed,
             "layout": self.layout, "mode": self.mode, "teacher": self.teacher_name,
@@ -371,19 +408,23 @@ class LiveSession:
                        "capture_radius": wp.capture_radius, "dt": wp.dt},
             **state_json(self._start), "t": loop.t, "speed": self.speed,
             "paused": self.paused, "max_speed": MAX_SPEED,
-            "prior": {"mov": {str(k): v for k, v in post.marginal("mov").items()},
-                      "wrt": {str(k): v for k, v in post.marginal("wrt").items()},
-                      "entropy_bits": {name: post.entropy(name) for name in names}},
-            "max_entropy_bits": {"mov": math.log2(n + 1), "wrt": math.log2(n)},
-            "learned": learned_json(loop.learned()),
+            "model": self.model_name, "models": list(self.models),
+            "engine": self.engine_name, "selector": loop.header.meta["selector"],
+            "belief": belief, "learned": belief["learned"], "plan": self._plan_json(),
             "teachers": sorted(TEACHERS), "paper_task": _task_json(PAPER_TASK),
         }
 
     def frame(self) -> dict[str, Any]:
-        """The ``frame`` message: the world now."""
-        return {"type": "frame", "t": round(self.loop.t, 3), **state_json(self.loop.world),
-                "speed": self.speed, "paused": self.paused,
-                "signals": len(self.loop.reports)}
+        """The ``frame`` message: the world now, what the robot is doing, and the belief
+        when it has changed (at most :data:`BELIEF_HZ` per second of wall time)."""
+        out = {"type": "frame", "t": round(self.loop.t, 3), **state_json(self.loop.world),
+               "speed": self.speed, "paused": self.paused,
+               "signals": len(self.loop.reports), "plan": self._plan_json()}
+        if self._belief_wall >= 1.0 / BELIEF_HZ:
+            post = self.loop.engine.posterior()
+            if (post.n_signals, post.log_evidence) != self._belief_key:
+                out["belief"] = self._belief()
+        return out
 
     @singledispatchmethod
     def handle(self, msg: Any) -> list[dict[str, Any]]:
@@ -428,16 +469,17 @@ class LiveSession:
     @handle.register
     def _(self, msg: NewRoom) -> list[dict[str, Any]]:
         seed = msg.seed
+        if msg.layout == "same" and seed is not None:
+            raise ProtocolError("layout 'same' keeps the room: give no seed",
+                                field="seed", request="new_room")
+        if msg.layout == "paper" and self.wp.n_balls != len(PAPER_BALLS):
+            raise ProtocolError(f"the paper's room has {len(PAPER_BALLS)} balls",
+                                field="layout", request="new_room")
+        self._pick_model(msg.model, "new_room")
         if msg.layout == "same":
-            if seed is not None:
-                raise ProtocolError("layout 'same' keeps the room: give no seed",
-                                    field="seed", request="new_room")
             self._end_current()
             self._begin("teach")
         else:
-            if msg.layout == "paper" and self.wp.n_balls != len(PAPER_BALLS):
-                raise ProtocolError(f"the paper's room has {len(PAPER_BALLS)} balls",
-                                    field="layout", request="new_room")
             self._end_current()
             self._new_room(seed if seed is not None else self._draw_seed(), msg.layout)
         return [self.hello()]
@@ -479,6 +521,7 @@ class LiveSession:
                 task.check_fits(self.loop.snapshot())
             except ValueError as exc:
                 raise ProtocolError(str(exc), field="task", request="watch") from None
+        self._pick_model(msg.model, "watch")
         self._end_current()
         self._begin("watch", msg.teacher, task)
         return [self.hello()]
@@ -510,7 +553,7 @@ class LiveSession:
         if self.sink is not None and self.sink.active and self.writer is not None:
             self.writer.flush()
             session_id = self.sink.session_id
-        learned = learned_json(lt)
+        learned = learned_json(lt, loop.model)
         log.info("tab %d: done after %d signals: %s", self.number, len(loop.reports),
                  learned["text"])
         states = [{"t": round(ev.t, 3), **state_json(ev.snapshot)}

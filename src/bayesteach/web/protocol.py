@@ -11,9 +11,11 @@ Client -> server
     Freeze or resume the simulated world (a reward while paused is still accepted).
 ``{"type": "speed", "value": x}``
     Simulated seconds per wall-clock second, ``0 < x <=`` :data:`MAX_SPEED`.
-``{"type": "new_room", "seed": n (optional), "layout": "random" | "paper" | "same"}``
-    Start a new teaching session: a random room (from ``seed`` if given), the paper's room
-    (robot at (1300, 1400) mm, Fig. 3) or the current room's start layout again.
+``{"type": "new_room", "seed": n, "layout": "random" | "paper" | "same", "model": name}``
+    (each field optional) Start a new teaching session: a random room (from ``seed`` if
+    given), the paper's room (robot at (1300, 1400) mm, Fig. 3) or the current room's start
+    layout again; with ``model`` (one of ``hello.models``) the robot learns with that model
+    from now on.
 ``{"type": "move_ball", "ball": k, "x": x_mm, "y": y_mm}``
     Arrange the room: put ball ``k`` at ``(x, y)`` in the start layout. Only before the first
     reward; the robot restarts from its start pose. The layout is validated by
@@ -23,7 +25,8 @@ Client -> server
 ``{"type": "watch", "teacher": "shaping", "task": {"mov": 1, "wrt": 2, "distance_mm": 305}}``
     Restart the current room with a simulated teacher (any registered name) teaching
     ``task`` (default: the paper's, ball 1 to a foot from ball 2); its presses arrive as
-    ``signal`` messages; when it is satisfied the session finishes by itself.
+    ``signal`` messages; when it is satisfied the session finishes by itself. An optional
+    ``model`` as for ``new_room``.
 
 Server -> client
 ----------------
@@ -32,19 +35,30 @@ Server -> client
     ``session`` (this connection's number), ``seed`` (the room's seed), ``layout``,
     ``mode`` (``"teach"`` or ``"watch"``), ``teacher``, ``task``, ``room`` ``[W, H]``,
     ``params`` (radii, ``dt``, ``n_balls``), ``robot`` ``[x, y, heading]`` and ``balls``
-    ``[[x, y], ...]`` (the start layout), ``speed``, ``paused``, ``prior`` (marginals and
-    entropies before any signal), ``max_entropy_bits``, ``teachers``, ``paper_task``.
+    ``[[x, y], ...]`` (the start layout), ``speed``, ``paused``, ``model`` (this session's),
+    ``models`` (those the page may pick), ``engine``, ``selector``, ``belief`` (before any
+    signal), ``learned``, ``plan``, ``teachers``, ``paper_task``.
 ``frame``
     About 25 per second while the world runs (2 per second while paused): ``t``,
-    ``robot``, ``balls``, ``held``, ``speed``, ``paused``, ``signals``.
+    ``robot``, ``balls``, ``held``, ``speed``, ``paused``, ``signals``, ``plan``; and
+    ``belief`` when it has changed since the last one sent (at most 2 per second).
 ``signal``
     After every reward: ``by`` (``"you"`` or ``"teacher"``), ``reason`` (the simulated
     teacher's), ``report`` (:meth:`bayesteach.replay.SignalReport.to_json`: ``signal``,
-    ``t``, ``accepted``, ``mov``, ``wrt``, ``type``, ``entropy_bits`` or ``reason``), the
-    snapshot at the press (``robot``, ``balls``, ``held``) and ``learned``.
+    ``t``, ``accepted``, the marginal of every static variable, ``type``, ``entropy_bits``
+    or ``reason``), the snapshot at the press (``robot``, ``balls``, ``held``), ``reading``
+    (how the model read this press), ``belief``, ``learned`` and ``plan``.
+
+``belief`` (:mod:`bayesteach.web.belief`) is ``{panels, learned}``: one panel per task
+variable of the model (``model.task_names``), ``kind`` ``"bars"`` (``values``, ``labels``,
+``probs``) or ``"curve"`` (``values``, ``probs``, ``tick``, ``given``), each with
+``entropy_bits`` and ``max_entropy_bits``. ``learned`` is ``{mov, wrt, distance_mm,
+probability, confident, describe, text}`` (``describe``: the model's own words). ``plan`` is
+``{label, showing}``: what the robot is doing, and whether it is acting out a task it is
+confident of. ``reading`` is ``[{type, p}, ...]``, most probable first.
 ``learned``
-    On "done teaching": ``learned`` ``{mov, wrt, distance_mm, probability, text}``,
-    ``signals``, ``session_id`` (in the store; ``null`` if nothing was taught).
+    On "done teaching": ``learned`` (as above), ``signals``, ``session_id`` (in the store;
+    ``null`` if nothing was taught).
 ``execution``
     Then the robot performing it from the start layout: ``status``, ``separation_mm``,
     ``error_mm``, ``learned`` and ``states`` ``[{t, robot, balls, held}, ...]`` (5 per
@@ -121,10 +135,15 @@ class SpeedChange(_Message):
     value: float = Field(gt=0.0, le=MAX_SPEED, allow_inf_nan=False)
 
 
+#: a model the page may pick (one of the ``hello`` message's ``models``)
+ModelName = Field(default=None, min_length=1, max_length=200)
+
+
 class NewRoom(_Message):
     type: Literal["new_room"]
     seed: int | None = Field(default=None, ge=0, lt=2**63)
     layout: Literal["random", "paper", "same"] = "random"
+    model: str | None = ModelName
 
 
 class MoveBall(_Message):
@@ -150,6 +169,7 @@ class Watch(_Message):
     type: Literal["watch"]
     teacher: str = Field(default="shaping", max_length=64)
     task: TaskSpec | None = None
+    model: str | None = ModelName
 
 
 ClientMessage = Annotated[

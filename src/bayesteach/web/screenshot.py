@@ -42,7 +42,7 @@ def free_port(host: str = "127.0.0.1") -> int:
 
 @contextmanager
 def running_server(db: str | Path, *, speed: float = 1.0, host: str = "127.0.0.1",
-                   timeout: float = 20.0) -> Iterator[str]:
+                   timeout: float = 20.0, model: str | None = None) -> Iterator[str]:
     """The app under uvicorn in a background thread; yields its base URL.
 
     Parameters
@@ -54,6 +54,8 @@ def running_server(db: str | Path, *, speed: float = 1.0, host: str = "127.0.0.1
     host : str
     timeout : float
         Seconds to wait for the server to start.
+    model : str, optional
+        The tabs' model (``bayesteach serve --model``); the default model if omitted.
     """
     import uvicorn
 
@@ -61,7 +63,7 @@ def running_server(db: str | Path, *, speed: float = 1.0, host: str = "127.0.0.1
     from .cli import WS_MAX_BYTES
 
     port = free_port(host)
-    config = uvicorn.Config(create_app(db, speed=speed), host=host, port=port,
+    config = uvicorn.Config(create_app(db, speed=speed, model=model), host=host, port=port,
                             log_level="warning", ws_max_size=WS_MAX_BYTES,
                             timeout_graceful_shutdown=5)
     server = uvicorn.Server(config)
@@ -88,7 +90,8 @@ def launch_chromium(playwright: Any) -> Any:
 
 def take_screenshot(out: str | Path, *, base_url: str | None = None, browser: Any = None,
                     seed: int = 5, speed: float = 20.0, rewards: int = 5, width: int = 1440,
-                    height: int = 1000, timeout_s: float = 60.0) -> Path:
+                    height: int = 1000, timeout_s: float = 60.0,
+                    model: str | None = None) -> Path:
     """Save a PNG of the page while the simulated teacher teaches.
 
     Parameters
@@ -108,6 +111,8 @@ def take_screenshot(out: str | Path, *, base_url: str | None = None, browser: An
     width, height : int
         The browser window, CSS pixels.
     timeout_s : float
+    model : str, optional
+        The model of the server started here (ignored with ``base_url``).
 
     Returns
     -------
@@ -116,7 +121,7 @@ def take_screenshot(out: str | Path, *, base_url: str | None = None, browser: An
     """
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp, contextmanager_or(base_url, tmp) as url:
+    with tempfile.TemporaryDirectory() as tmp, contextmanager_or(base_url, tmp, model) as url:
         if browser is not None:
             _shoot(browser, url, out, seed, speed, rewards, width, height, timeout_s)
             return out
@@ -159,12 +164,13 @@ def _shoot(browser: Any, url: str, out: Path, seed: int, speed: float, rewards: 
 
 
 @contextmanager
-def contextmanager_or(base_url: str | None, tmp: str) -> Iterator[str]:
+def contextmanager_or(base_url: str | None, tmp: str,
+                      model: str | None = None) -> Iterator[str]:
     """``base_url`` if given, else a server on a temporary store in ``tmp``."""
     if base_url is not None:
         yield base_url
         return
-    with running_server(Path(tmp) / "sessions.db") as url:
+    with running_server(Path(tmp) / "sessions.db", model=model) as url:
         yield url
 
 
@@ -175,9 +181,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=5)
     p.add_argument("--rewards", type=int, default=5)
     p.add_argument("--speed", type=float, default=20.0)
+    p.add_argument("--model", default=None, help="the model (default: the default model)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
-    path = take_screenshot(args.out, seed=args.seed, rewards=args.rewards, speed=args.speed)
+    path = take_screenshot(args.out, seed=args.seed, rewards=args.rewards, speed=args.speed,
+                           model=args.model)
     print(f"wrote {path}")
     return 0
 

@@ -29,6 +29,8 @@
   let lastChartDraw = 0;
   let lastAnim = performance.now();
   let refreshTimer = null;
+  let pickedModel = null;  // the model picker's value: the model of the next room
+  let panelKey = "";       // which panels are built (names and kinds)
 
   // A view is everything the page draws: the room now, the trails, the rewards, the
   // reports after each reward, the distances over time, and the execution if any.
@@ -40,8 +42,10 @@
       now: { t: info.t || 0, robot, balls: info.balls, held: info.held || 0 },
       trail: [[robot[0], robot[1]]],
       ballTrails: info.balls.map((b) => [[b[0], b[1]]]),
-      rewards: [], reports: [], dist: [], lastDistT: -Infinity,
-      prior: info.prior || null, maxEnt: info.max_entropy_bits,
+      rewards: [], reports: [], readings: [], dist: [], lastDistT: -Infinity,
+      // the belief panels (bayesteach/web/belief.py): before any reward, and the latest
+      prior: info.belief || null, belief: info.belief || null, plan: info.plan || null,
+      model: info.model || null,
       learned: info.learned || null, final: false,
       execution: null, task: info.task || null, mode: info.mode || "teach",
       paused: !!info.paused, sessionId: null, replay: null,
@@ -69,6 +73,9 @@
     const rep = msg.report;
     v.reports.push(rep);
     v.rewards.push({ n: rep.signal, t: rep.t, x: msg.robot[0], y: msg.robot[1], accepted: rep.accepted });
+    v.readings.push(msg.reading || []);
+    if (msg.belief) v.belief = msg.belief;
+    if (msg.plan) v.plan = msg.plan;
     if (msg.learned) v.learned = msg.learned;
     chartsDirty = true;
   }
@@ -127,6 +134,12 @@
         if (!live) return;
         applyState(live, { t: msg.t, robot: msg.robot, balls: msg.balls, held: msg.held });
         live.paused = msg.paused;
+        if (msg.plan) live.plan = msg.plan;
+        if (msg.belief) {
+          live.belief = msg.belief;
+          live.learned = msg.belief.learned;
+          if (view === live) { chartsDirty = true; updateBelief(live); }
+        }
         if (view === live) setSpeed(msg.speed, false); // a replay keeps its own speed
         break;
       case "signal":
@@ -176,14 +189,36 @@
     finishing = false;
     drag = null;
     setSpeed(msg.speed, false);
+    fillModels(msg);
     if (firstHello) {
       firstHello = false;
       fillWatchForm(msg);
       const q = Number(query.get("speed"));
       if (query.has("speed") && q > 0 && q <= msg.max_speed) setSpeed(q, true);
     }
-    buildBars();
+    buildPanels(live);
     chartsDirty = true;
+  }
+
+  function fillModels(msg) {
+    const sel = $("model");
+    const names = msg.models || [msg.model];
+    if (sel.options.length !== names.length || [...sel.options].some((o, i) => o.value !== names[i])) {
+      sel.replaceChildren(...names.map((name) => new Option(name, name)));
+    }
+    pickedModel = msg.model;
+    sel.value = msg.model;
+    $("model-name").textContent = `(model: ${msg.model})`;
+  }
+
+  function pickModel(name) {
+    pickedModel = name;
+    // before the first reward the room restarts at once with the picked model
+    if (live && live.mode === "teach" && !live.final && live.reports.length === 0 && name !== live.model) {
+      send({ type: "new_room", layout: "same", model: name });
+    } else if (live && name !== live.model) {
+      toast(`the next room uses the model ${name}`, true);
+    }
   }
 
   // ---- controls -------------------------------------------------------------------------
@@ -290,18 +325,20 @@
 
   function bind() {
     const click = (id, fn) => $(id).addEventListener("click", (e) => { e.currentTarget.blur(); fn(e); });
-    click("new-room", () => send({ type: "new_room", layout: "random" }));
-    click("paper-room", () => send({ type: "new_room", layout: "paper" }));
-    click("same-room", () => send({ type: "new_room", layout: "same" }));
+    const withModel = (msg) => (pickedModel ? { ...msg, model: pickedModel } : msg);
+    click("new-room", () => send(withModel({ type: "new_room", layout: "random" })));
+    click("paper-room", () => send(withModel({ type: "new_room", layout: "paper" })));
+    click("same-room", () => send(withModel({ type: "new_room", layout: "same" })));
+    $("model").addEventListener("change", (e) => { e.target.blur(); pickModel(e.target.value); });
     click("pause", () => send({ type: "pause", paused: !live.paused }));
     click("finish", () => { if (!$("finish").disabled) { finishing = true; send({ type: "finish" }); updateControls(); } });
     click("watch-paper", paperTask);
     click("watch-start", () => {
       const cm = Number($("watch-distance").value);
-      send({
+      send(withModel({
         type: "watch", teacher: $("watch-teacher").value,
         task: { mov: Number($("watch-mov").value), wrt: Number($("watch-wrt").value), distance_mm: cm * 10 },
-      });
+      }));
     });
     click("refresh", refreshSessions);
     click("back-live", backToLive);
@@ -408,14 +445,17 @@
     const first = data.states[0];
     const v = newView({
       room: data.room, params, robot: first.robot, balls: first.balls, held: first.held, t: first.t,
-      prior: hello && hello.params.n_balls === n ? hello.prior : null,
-      max_entropy_bits: { mov: Math.log2(n + 1), wrt: Math.log2(n) },
+      belief: data.beliefs.length ? data.beliefs[0].belief : null, model: data.model,
       learned: null, task: data.meta.task || null, mode: "replay",
     }, "replay");
-    const rewards = data.signals.filter((s) => s.kind === "reward");
-    v.replay = { id, data, rewards, t: first.t, si: 0, end: data.states[data.states.length - 1].t, done: false };
+    // the signals the model read (the reports are theirs, in order)
+    const rewards = data.signals.filter((s) => s.kind === "reward").slice(0, data.reports.length);
+    v.replay = {
+      id, data, rewards, t: first.t, si: 0, bi: 1, end: data.states[data.states.length - 1].t, done: false,
+    };
     if (live && !live.paused && !live.final) { send({ type: "pause", paused: true }); pausedForReplay = true; }
     view = v;
+    buildPanels(v);
     chartsDirty = true;
     updateControls();
     window.scrollTo({ top: 0, behavior: "smooth" });
@@ -428,12 +468,23 @@
     while (rp.si < rp.rewards.length && rp.rewards[rp.si].t <= rp.t) {
       const s = rp.rewards[rp.si];
       const rep = rp.data.reports[rp.si] || { signal: rp.si + 1, t: s.t, accepted: false };
-      applySignal(v, { report: rep, robot: s.robot, balls: s.balls, held: s.held });
+      applySignal(v, { report: rep, robot: s.robot, balls: s.balls, held: s.held, reading: rp.data.readings[rp.si] });
       rp.si += 1;
     }
+    // the belief as it was then: the latest one recorded up to now (and up to these signals)
+    const bs = rp.data.beliefs;
+    let changed = false;
+    while (rp.bi < bs.length && bs[rp.bi].t <= rp.t && bs[rp.bi].signal <= rp.si) {
+      v.belief = bs[rp.bi].belief;
+      v.learned = v.belief.learned;
+      rp.bi += 1;
+      changed = true;
+    }
+    if (changed) chartsDirty = true;
     applyState(v, stateAt(rp.data.states, rp.t));
     if (rp.t >= rp.end) {
       rp.done = true;
+      if (bs.length) v.belief = bs[bs.length - 1].belief;
       v.learned = rp.data.learned;
       v.final = true;
       chartsDirty = true;
@@ -442,6 +493,7 @@
 
   function backToLive() {
     view = live;
+    buildPanels(live);
     if (pausedForReplay) { send({ type: "pause", paused: false }); pausedForReplay = false; }
     chartsDirty = true;
     updateControls();
@@ -460,7 +512,7 @@
     if (!rows.length) {
       const tr = body.insertRow();
       const td = tr.insertCell();
-      td.colSpan = 7;
+      td.colSpan = 8;
       td.textContent = "no stored sessions yet: a session is stored from its first reward";
       td.className = "muted";
       return;
@@ -471,6 +523,7 @@
       cell(String(s.id), "num");
       cell(new Date(s.created).toLocaleString());
       cell(s.teacher || s.source);
+      cell(s.meta.model || "");
       cell(s.task ? taskWords(s.task) : "");
       cell(String(s.n_signals), "num");
       const m = Math.floor(s.duration_s / 60);
@@ -726,20 +779,23 @@
     return { X, Y };
   }
 
-  function drawEntropy(canvasId, v, name) {
+  function drawEntropy(canvasId, v, panel) {
     const canvas = $(canvasId);
+    if (!canvas) return;
     const dpr = fitCanvas(canvas);
     const ctx = canvas.getContext("2d");
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     if (!v) return;
-    const maxBits = v.maxEnt[name];
+    const name = panel.name;
+    const maxBits = panel.max_entropy_bits;  // Posterior.max_entropy: the dashed line
     const pts = [];
-    if (v.prior) pts.push([0, v.prior.entropy_bits[name], true]);
-    v.reports.forEach((r) => { if (r.accepted) pts.push([r.signal, r.entropy_bits[name], true]); });
+    const prior = v.prior ? v.prior.panels.find((pn) => pn.name === name) : null;
+    if (prior) pts.push([0, prior.entropy_bits, true]);
+    v.reports.forEach((r) => { if (r.accepted && r.entropy_bits) pts.push([r.signal, r.entropy_bits[name], true]); });
     const n = Math.max(6, v.reports.length + 1);
     const box = { x: 34 * dpr, y: 8 * dpr, w: canvas.width - 44 * dpr, h: canvas.height - 44 * dpr };
     const { X, Y } = axes(ctx, box, [0, n], [0, Math.ceil(maxBits * 2 + 0.2) / 2],
-      { dpr, ystep: 0.5, xstep: niceStep(n, 6) < 1 ? 1 : niceStep(n, 6), xlabel: "reward number" });
+      { dpr, ystep: maxBits > 3 ? 1 : 0.5, xstep: niceStep(n, 6) < 1 ? 1 : niceStep(n, 6), xlabel: "reward number" });
     // complete uncertainty: log2 of the number of values (dashed, as in Fig. 6)
     ctx.save();
     ctx.setLineDash([5 * dpr, 4 * dpr]);
@@ -763,7 +819,7 @@
     ctx.stroke();
     pts.forEach(([x, y], i) => {
       ctx.beginPath(); ctx.arc(X(x), Y(y), 3.2 * dpr, 0, 2 * Math.PI);
-      ctx.fillStyle = i === 0 && v.prior ? "#fff" : "#1d1f23";
+      ctx.fillStyle = i === 0 && prior ? "#fff" : "#1d1f23";
       ctx.fill(); ctx.strokeStyle = "#1d1f23"; ctx.lineWidth = 1.3 * dpr; ctx.stroke();
     });
   }
@@ -818,35 +874,87 @@
     });
   }
 
-  // ---- the posterior bars and the learned task -------------------------------------------
-  function buildBars() {
-    const n = hello.params.n_balls;
-    const make = (id, name, values) => {
-      const box = $(id);
-      box.replaceChildren();
-      values.forEach((k) => {
-        const row = document.createElement("div");
-        row.className = "bar-row";
-        const label = document.createElement("span");
-        label.className = "bar-label";
-        label.textContent = k === 0 ? "robot" : `ball ${k}`;
-        label.style.color = ballColor(k);
-        const track = document.createElement("div");
-        track.className = "bar-track";
-        const fill = document.createElement("div");
-        fill.className = "bar-fill";
-        fill.id = `bar-${name}-${k}`;
-        fill.style.background = ballColor(k);
-        track.append(fill);
-        const value = document.createElement("span");
-        value.className = "bar-value";
-        value.id = `p-${name}-${k}`;
-        value.dataset.testid = `p-${name}-${k}`;
-        row.append(label, track, value);
-        box.append(row);
-      });
-    };
-    make("bars-mov", "mov", Array.from({ length: n + 1 }, (_, k) => k));
+  // ---- the belief panels and the learned task ---------------------------------------------
+  // Whatever task variables the model declares (belief.panels, bayesteach/web/belief.py):
+  // bars for a variable with few values, a curve for one with many; each with its entropy.
+  const panelsOf = (v) => (v && v.belief ? v.belief.panels : []);
+  // the colour of a value from its label: the balls' colours, the robot's, else neutral
+  function labelColor(label) {
+    const m = /^ball (\d+)$/.exec(label);
+    if (m) return ballColor(Number(m[1]));
+    return label === "the robot itself" ? ROBOT_COLOR : "#5b6b80";
+  }
+  const tickText = (panel, x) => panel.tick.replace("{}", String(+x.toFixed(1)));
+
+  function buildPanels(v) {
+    const panels = panelsOf(v);
+    const key = panels.map((pn) => `${pn.name}:${pn.kind}:${(pn.values || []).length}`).join(",");
+    buildLegend(v);
+    if (key === panelKey) return;
+    panelKey = key;
+    const box = $("panels");
+    box.replaceChildren();
+    panels.forEach((pn) => {
+      const card = document.createElement("div");
+      card.className = "card";
+      card.dataset.testid = `panel-${pn.name}`;
+      const h = document.createElement("h3");
+      h.textContent = `P(${pn.name})`;
+      card.append(h);
+      if (pn.kind === "bars") {
+        const bars = document.createElement("div");
+        bars.className = "bars";
+        pn.values.forEach((k, i) => {
+          const row = document.createElement("div");
+          row.className = "bar-row";
+          const label = document.createElement("span");
+          label.className = "bar-label";
+          label.textContent = pn.labels[i];
+          label.style.color = labelColor(pn.labels[i]);
+          const track = document.createElement("div");
+          track.className = "bar-track";
+          const fill = document.createElement("div");
+          fill.className = "bar-fill";
+          fill.id = `bar-${pn.name}-${k}`;
+          fill.style.background = labelColor(pn.labels[i]);
+          track.append(fill);
+          const value = document.createElement("span");
+          value.className = "bar-value";
+          value.id = `p-${pn.name}-${k}`;
+          value.dataset.testid = `p-${pn.name}-${k}`;
+          row.append(label, track, value);
+          bars.append(row);
+        });
+        card.append(bars);
+      } else {
+        const note = document.createElement("span");
+        note.className = "curve-note";
+        note.id = `given-${pn.name}`;
+        h.append(note);
+        const cb = document.createElement("div");
+        cb.className = "canvas-box curve-box";
+        const c = document.createElement("canvas");
+        c.id = `curve-${pn.name}`;
+        c.dataset.testid = `curve-${pn.name}`;
+        cb.append(c);
+        card.append(cb);
+      }
+      const ent = document.createElement("div");
+      ent.className = "card";
+      const eh = document.createElement("h3");
+      eh.textContent = `Entropy of ${pn.name} per reward`;
+      const eb = document.createElement("div");
+      eb.className = "canvas-box chart-box";
+      const ec = document.createElement("canvas");
+      ec.id = `entropy-${pn.name}`;
+      eb.append(ec);
+      ent.append(eh, eb);
+      box.append(card, ent);
+    });
+  }
+
+  function buildLegend(v) {
+    const n = v ? v.n : 0;
     const legend = $("distance-legend");
     legend.replaceChildren(...Array.from({ length: n }, (_, k) => {
       const item = document.createElement("span");
@@ -855,22 +963,104 @@
       item.style.setProperty("--swatch", ballColor(k + 1));
       return item;
     }));
-    make("bars-wrt", "wrt", Array.from({ length: n }, (_, k) => k + 1));
+  }
+
+  // a curve panel: P(value) over the variable's values, its most probable value marked
+  function drawCurve(v, pn) {
+    const canvas = $(`curve-${pn.name}`);
+    if (!canvas) return;
+    const dpr = fitCanvas(canvas);
+    const ctx = canvas.getContext("2d");
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    const xs = pn.values;
+    const ps = pn.probs;
+    const pmax = Math.max(...ps, 1e-9);
+    const ymax = pmax <= 0.05 ? Math.ceil(pmax * 200) / 200 : Math.ceil(pmax * 20) / 20;
+    const unit = pn.tick.replace("{}", "").trim();
+    const box = { x: 46 * dpr, y: 8 * dpr, w: canvas.width - 58 * dpr, h: canvas.height - 44 * dpr };
+    const { X, Y } = axes(ctx, box, [xs[0], xs[xs.length - 1]], [0, ymax],
+      { dpr, ystep: niceStep(ymax, 3), xticks: 6, xlabel: unit ? `${pn.name} (${unit})` : pn.name });
+    // complete uncertainty: the uniform level (dashed)
+    ctx.save();
+    ctx.setLineDash([5 * dpr, 4 * dpr]);
+    ctx.strokeStyle = "#888"; ctx.lineWidth = 1.2 * dpr;
+    ctx.beginPath(); ctx.moveTo(box.x, Y(1 / xs.length)); ctx.lineTo(box.x + box.w, Y(1 / xs.length)); ctx.stroke();
+    ctx.restore();
+    ctx.beginPath();
+    ctx.moveTo(X(xs[0]), Y(0));
+    xs.forEach((x, i) => ctx.lineTo(X(x), Y(ps[i])));
+    ctx.lineTo(X(xs[xs.length - 1]), Y(0));
+    ctx.closePath();
+    ctx.fillStyle = "rgba(31, 78, 140, 0.18)";
+    ctx.fill();
+    ctx.beginPath();
+    xs.forEach((x, i) => (i ? ctx.lineTo(X(x), Y(ps[i])) : ctx.moveTo(X(x), Y(ps[i]))));
+    ctx.strokeStyle = "#1f4e8c"; ctx.lineWidth = 2 * dpr;
+    ctx.stroke();
+    let best = 0;
+    ps.forEach((p, i) => { if (p > ps[best]) best = i; });
+    ctx.fillStyle = "#1d1f23";
+    ctx.font = `600 ${12 * dpr}px system-ui, "DejaVu Sans", sans-serif`;
+    ctx.textAlign = X(xs[best]) > box.x + box.w * 0.7 ? "right" : "left";
+    ctx.textBaseline = "top";
+    ctx.fillText(`most probable ${tickText(pn, xs[best])}: ${(100 * ps[best]).toFixed(1)} %`,
+      X(xs[best]) + (ctx.textAlign === "right" ? -4 : 4) * dpr, box.y + 2 * dpr);
+    canvas.dataset.peak = String(ps[best]);
+    canvas.dataset.peakValue = String(xs[best]);
+    canvas.dataset.points = String(xs.length);
+    const note = $(`given-${pn.name}`);
+    if (note) note.textContent = pn.given ? pn.given : "";
+  }
+
+  const pct = (p) => `${(100 * p).toFixed(0)} %`;
+
+  // how the model read a press: the likeliest meanings, e.g. "progress 82 %, mistake 10 %"
+  function readingText(reading) {
+    if (!reading || !reading.length) return "";
+    const shown = reading.filter((r, i) => i === 0 || r.p >= 0.05).slice(0, 3);
+    return shown.map((r) => `${r.type} ${pct(r.p)}`).join(", ");
   }
 
   function updateBelief(v) {
     const rep = lastAccepted(v);
-    const src = rep || v.prior;
-    if (src) {
-      for (const name of ["mov", "wrt"]) {
-        for (const [k, p] of Object.entries(src[name])) {
-          const fill = $(`bar-${name}-${k}`);
-          const value = $(`p-${name}-${k}`);
-          if (!fill || !value) continue;
-          fill.style.width = `${(100 * p).toFixed(1)}%`;
-          value.textContent = p.toFixed(3);
-        }
-      }
+    for (const pn of panelsOf(v)) {
+      if (pn.kind !== "bars") continue;
+      pn.values.forEach((k, i) => {
+        const fill = $(`bar-${pn.name}-${k}`);
+        const value = $(`p-${pn.name}-${k}`);
+        if (!fill || !value) return;
+        fill.style.width = `${(100 * pn.probs[i]).toFixed(1)}%`;
+        value.textContent = pn.probs[i].toFixed(3);
+      });
+    }
+    // what the robot is doing, how it read the last press, whether it is confident
+    const plan = $("plan");
+    const planText = v.kind === "live" && v.plan && !v.final ? v.plan.label : "";
+    plan.replaceChildren();
+    if (planText) {
+      const b = document.createElement("b");
+      b.textContent = "Doing now: ";
+      plan.append(b, planText + (v.plan.showing ? " (showing you what it learned)" : ""));
+    }
+    plan.dataset.showing = v.plan && v.plan.showing ? "true" : "false";
+    const reading = $("reading");
+    const lastReading = v.readings.length ? v.readings[v.readings.length - 1] : null;
+    reading.replaceChildren();
+    if (lastReading && lastReading.length && !v.final) {
+      const b = document.createElement("b");
+      b.textContent = `Reward ${v.reports.length} read as: `;
+      reading.append(b, readingText(lastReading));
+    }
+    const conf = $("confident");
+    const lt = v.learned;
+    const sure = !!(lt && lt.confident && !v.final && v.reports.length > 0);
+    conf.classList.toggle("hidden", !sure);
+    conf.dataset.confident = sure ? "true" : "false";
+    if (sure) {
+      conf.replaceChildren(`I think you want: ${lt.describe || lt.text}.`);
+      const small = document.createElement("small");
+      small.textContent = v.kind === "live" && v.mode === "teach" ? "Press to confirm." : "Press to confirm (the teacher would).";
+      conf.append(small);
     }
     const el = $("learned");
     const result = $("execution-result");
@@ -885,10 +1075,7 @@
     el.classList.toggle("tentative", !v.final);
     el.dataset.final = v.final ? "true" : "false";
     let text = "";
-    if (rep && !v.final && rep.type) {
-      const t = rep.type;
-      text = `last reward read as: distance ${(100 * t.distance).toFixed(0)} %, attention ${(100 * t.attention).toFixed(0)} %, final ${(100 * t.final).toFixed(0)} %`;
-    }
+    if (rep && !v.final && !rep.accepted) text = `reward ${rep.signal} was rejected: ${rep.reason}`;
     if (v.kind === "replay" && v.final) text = `replay of stored session ${v.replay.id} (${v.reports.length} rewards)`;
     if (ex) {
       if (ex.status === "not executable") text = "the robot cannot perform it yet: it has not learned a distance";
@@ -943,8 +1130,10 @@
       if (chartsDirty && nowMs - lastChartDraw > 90) {
         chartsDirty = false;
         lastChartDraw = nowMs;
-        drawEntropy("entropy-mov", view, "mov");
-        drawEntropy("entropy-wrt", view, "wrt");
+        for (const pn of panelsOf(view)) {
+          drawEntropy(`entropy-${pn.name}`, view, pn);
+          if (pn.kind === "curve") drawCurve(view, pn);
+        }
         drawDistances(view);
         updateBelief(view);
         updateControls();
