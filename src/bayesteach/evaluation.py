@@ -1,8 +1,11 @@
 """``bayesteach evaluate``: every learner under every teacher on the same seeded tasks.
 
-The grid is algorithms x teachers x episodes. Episode ``e`` has the same task, start layout
-and teacher generator for every algorithm and teacher (a *paired* comparison), all drawn
-from ``SeedSequence(seed)`` (:func:`episode_setup`):
+The grid is *arms* x teachers x episodes. An arm is a baseline (``counting``, ``append``,
+``qlearning``, ``tamer``) or the Bayesian learner with one task model, ``bayes:<model>``
+(``--models progress,woodward2009``; ``bayes`` alone means ``bayes`` with every model of
+``--models``, by default :data:`bayesteach.models.DEFAULT_MODEL`). Episode ``e`` has the
+same task, start layout and teacher generator for every arm and teacher (a *paired*
+comparison), all drawn from ``SeedSequence(seed)`` (:func:`episode_setup`):
 
 - child ``(e, 0)``: the task, ``Mov ~ U{0..3}``, ``WRT ~ U({1..3} minus {Mov})``,
   separation ``~ U(150, 900)`` mm;
@@ -10,30 +13,44 @@ from ``SeedSequence(seed)`` (:func:`episode_setup`):
 - child ``(e, 2)``: the teacher's generator (reaction delays, silences, mistakes);
 - child ``(e, 3)``: the robot's seed (action selection, exploration).
 
+Teachers (:func:`parse_teacher_spec`) are registered names (:data:`bayesteach.teaching.
+TEACHERS`), import paths ``pkg.mod:Name`` (called as ``Name(task, rng)``), either followed
+by ``:key=value,...`` setting number fields of the teacher's ``params_type``:
+``sabl:mu=0.5,epsilon=0.2``, ``late:delay_median_s=1.5``, ``pkg.mod:Name:p=1``.
+``--sabl-grid`` adds SABL's trainer grid (:data:`SABL_MU` x :data:`SABL_EPSILON`).
+
 Episodes run in ``--workers`` processes (:class:`concurrent.futures.ProcessPoolExecutor`)
 or on a Ray cluster (``--backend ray``); results do not depend on the backend or the
-number of workers. Per (algorithm, teacher) the summary row (:func:`summarise`) has:
+number of workers. Per (arm, teacher) the summary row (:func:`summarise`) has:
 
-``success_rate``              learned (Mov, WRT) right after the last press (at least one
-                              press) and, for the policy learners (qlearning, tamer), the
+``success_rate``              the learned task after the last press (at least one press) is
+                              right: (Mov, WRT) right *and* the learned separation within
+                              50 mm of the true one (no separation: a failure). For the
+                              policy learners (qlearning, tamer): (Mov, WRT) right and the
                               greedy policy run 60 s from the start layout ends holding Mov
                               within 50 mm of the target separation from WRT
-``median_signals_to_learn``   presses until the answer (Mov, WRT) is right for good (the
-``p90_signals_to_learn``      first press after which it stays right); an episode that
-                              never learns counts as infinitely many, so the median is
-                              ``null`` (shown as ∞) once half the episodes never learn
+``pair_rate``                 the (Mov, WRT) half only (the success rate before issue 10)
+``median_signals_to_learn``   presses until the learned task is right (by the success
+``p90_signals_to_learn``      definition's answer: pair and separation) for good (the first
+                              press after which it stays right); an episode that never
+                              learns counts as infinitely many, so the median is ``null``
+                              (shown as ∞) once half the episodes never learn
 ``median_teaching_time_s``    until the teacher is satisfied (two final presses) or gives up
-                              (900 s)
+                              (``max_teaching_s``, 900 s by default)
+``confident_rate``            the learner ended confident (``LearnedTask.confident``; the
+``confident_wrong_rate``      baselines never claim to be); and confident but not right
 ``median_execution_error_mm`` ``|dist(Mov, WRT) - d|`` of the true task after executing the
                               learned task (policy learners: their greedy policy) from the
                               start layout, over the episodes that could be executed
                               (``executable_rate``)
 
-and ``correct_rate``, ``completion_rate``, ``median_signals``, ``give_up_rate``,
-``mistakes`` (mean mistaken presses per episode), ``success_ci95`` (Wilson interval).
+and ``correct_rate`` (the answer right, for the policy learners read from the rollout),
+``median_pair_signals_to_learn``, ``completion_rate``, ``median_signals``,
+``give_up_rate``, ``mistakes`` (mean mistaken presses per episode), ``success_ci95``
+(Wilson interval).
 
-The report (``--report``) has the table, learning curves (``docs/eval_curves.png``) and
-the command.
+The report (``--report``) has the tables, the paired comparisons of every ``bayes:<model>``
+with every other arm, learning curves (``docs/eval_curves.png``) and the command.
 """
 
 from __future__ import annotations
@@ -59,20 +76,27 @@ import numpy as np
 
 __all__ = [
     "ROW_KEYS",
+    "SABL_EPSILON",
+    "SABL_MU",
     "EvalConfig",
     "Job",
     "analyse",
     "breakdown",
     "episode_setup",
+    "git_commit",
     "jobs_for",
     "learning_curves",
     "main_evaluate",
     "markdown_table",
     "paired",
+    "parse_teacher_spec",
     "plot_curves",
     "register",
     "run_grid",
     "run_job",
+    "sabl_grid",
+    "split_arm",
+    "split_teachers",
     "summarise",
     "wilson",
     "write_report",
@@ -80,8 +104,115 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-ROW_KEYS = ("algorithm", "teacher", "episodes", "success_rate", "median_signals_to_learn",
-            "median_teaching_time_s", "median_execution_error_mm")
+ROW_KEYS = ("algorithm", "teacher", "episodes", "success_rate", "pair_rate",
+            "median_signals_to_learn", "median_teaching_time_s", "confident_rate",
+            "confident_wrong_rate", "median_execution_error_mm")
+
+#: SABL's trainers (Loftin et al. 2016): silence mu in 0.1-0.8, mistakes epsilon 0.01-0.3
+SABL_MU = (0.1, 0.3, 0.5, 0.8)
+SABL_EPSILON = (0.01, 0.1, 0.3)
+
+
+# --------------------------------------------------------------------------------------
+# Arms and teacher specs
+# --------------------------------------------------------------------------------------
+
+
+def split_arm(arm: str) -> tuple[str, str | None]:
+    """``"bayes:progress"`` -> ``("bayes", "progress")``; ``"counting"`` -> ``("counting",
+    None)``. The model may be an import path: ``"bayes:pkg.mod:Name"``."""
+    name, sep, model = arm.partition(":")
+    return (name, model) if sep else (arm, None)
+
+
+def parse_teacher_spec(spec: str) -> tuple[str, tuple[tuple[str, str], ...]]:
+    """A teacher spec ``NAME[:key=value,...]`` as ``(NAME, ((key, value), ...))``.
+
+    ``NAME`` is a registered teacher or an import path ``pkg.mod:Name``; the values are
+    left as text (:meth:`EvalConfig.teacher_params` converts and validates them).
+
+    Raises
+    ------
+    ValueError
+        One line naming the spec and what is wrong with it.
+    """
+    from .teaching import TEACHERS
+
+    spec = spec.strip()
+    head, sep, tail = spec.rpartition(":")
+    if not sep or ("=" not in tail and head not in TEACHERS):
+        return spec, ()           # a plain name or an import path pkg.mod:Name
+    if not head:
+        raise ValueError(f"bad teacher spec {spec!r}: expected NAME[:key=value,...]")
+    items = []
+    for item in tail.split(","):
+        key, eq, value = (x.strip() for x in item.partition("="))
+        if not eq or not key.isidentifier() or not value:
+            raise ValueError(f"bad teacher spec {spec!r}: {item.strip()!r} is not key=value "
+                             "(expected NAME[:key=value,...])")
+        if key in dict(items):
+            raise ValueError(f"bad teacher spec {spec!r}: {key!r} given twice")
+        items.append((key, value))
+    return head.strip(), tuple(items)
+
+
+def split_teachers(text: str) -> tuple[str, ...]:
+    """The command line's ``--teachers``: specs separated by commas.
+
+    A comma also separates a spec's ``key=value`` items, so an item without a ``:`` that
+    contains ``=`` continues the spec before it: ``"shaping,sabl:mu=0.1,epsilon=0.01"`` is
+    ``("shaping", "sabl:mu=0.1,epsilon=0.01")``.
+    """
+    out: list[str] = []
+    for tok in (t.strip() for t in text.split(",")):
+        if not tok:
+            continue
+        if "=" in tok and ":" not in tok:
+            if not out or ":" not in out[-1]:
+                raise ValueError(f"bad teacher spec {tok!r}: key=value must follow "
+                                 "NAME: (e.g. sabl:mu=0.5,epsilon=0.2)")
+            out[-1] += "," + tok
+        else:
+            out.append(tok)
+    return tuple(out)
+
+
+def sabl_grid(mus: Sequence[float] = SABL_MU,
+              epsilons: Sequence[float] = SABL_EPSILON) -> tuple[str, ...]:
+    """The teacher specs of SABL's trainer grid: ``sabl:mu=M,epsilon=E`` for every pair."""
+    return tuple(f"sabl:mu={m:g},epsilon={e:g}" for m in mus for e in epsilons)
+
+
+def _with_delay(params: Any, delay: float) -> Any:
+    """``params`` with the common reaction delay replaced by ``delay``.
+
+    Only a ``delay_median_s`` at the common default (``ButtonParams``, 0.35 s) is replaced,
+    in ``params`` or its ``shaping``: a teacher whose own delay differs (``late``) keeps it.
+    """
+    from .teaching.teachers import ButtonParams
+
+    if not dataclasses.is_dataclass(params):
+        return params
+    names = {f.name for f in dataclasses.fields(params)}
+    if "delay_median_s" in names:
+        if params.delay_median_s == ButtonParams.delay_median_s:
+            return dataclasses.replace(params, delay_median_s=delay)
+        return params
+    if "shaping" in names:
+        return dataclasses.replace(params, shaping=_with_delay(params.shaping, delay))
+    return params
+
+
+def _number(spec: str, ptype: type, key: str, default: Any, text: str) -> int | float:
+    if isinstance(default, bool) or not isinstance(default, int | float):
+        raise ValueError(f"teacher spec {spec!r}: {ptype.__name__}.{key} is not a number "
+                         "parameter")
+    try:
+        return int(text) if isinstance(default, int) else float(text)
+    except ValueError:
+        kind = "an int" if isinstance(default, int) else "a number"
+        raise ValueError(f"teacher spec {spec!r}: {key} must be {kind}, got {text!r}") \
+            from None
 
 
 # --------------------------------------------------------------------------------------
@@ -95,23 +226,31 @@ class EvalConfig:
 
     Parameters
     ----------
-    algorithms, teachers : tuple of str
-        Registered names (:data:`bayesteach.baselines.ALGORITHMS`,
-        :data:`bayesteach.teaching.TEACHERS`).
+    algorithms : tuple of str
+        Registered names (:data:`bayesteach.baselines.ALGORITHMS`); ``bayes`` stands for
+        ``bayes:<model>`` for every model of ``models``; ``bayes:<model>`` names one.
+    teachers : tuple of str
+        Teacher specs (:func:`parse_teacher_spec`): registered names, import paths, either
+        with ``:key=value,...``.
+    models : tuple of str, optional
+        The Bayesian learner's task models (registered names or import paths); default
+        ``(DEFAULT_MODEL,)``.
     episodes : int
-        Episodes per (algorithm, teacher).
+        Episodes per (arm, teacher).
     seed : int
         Root of every random draw.
     noisy_epsilon, noisy_mu : float
         The noisy teacher's mistake and silence probabilities (``NoisyParams``).
     delay_median_s : float
-        Every teacher's median reaction delay (``ButtonParams.delay_median_s``).
+        The median reaction delay of every registered teacher built on the common
+        0.35 s (all but ``late``; :func:`_with_delay`).
     max_teaching_s : float
         A session ends here if the teacher is not satisfied.
     """
 
     algorithms: tuple[str, ...] = ("bayes", "counting", "append", "qlearning", "tamer")
     teachers: tuple[str, ...] = ("shaping", "final-only", "noisy")
+    models: tuple[str, ...] | None = None
     episodes: int = 100
     seed: int = 2026
     noisy_epsilon: float = 0.1
@@ -121,14 +260,30 @@ class EvalConfig:
 
     def __post_init__(self) -> None:
         from .baselines import ALGORITHMS
+        from .models import DEFAULT_MODEL, MODELS
         from .teaching import TEACHERS
 
+        if self.models is None:
+            object.__setattr__(self, "models", (DEFAULT_MODEL,))
+        object.__setattr__(self, "algorithms", tuple(self.algorithms))
+        object.__setattr__(self, "teachers", tuple(t.strip() for t in self.teachers))
+        object.__setattr__(self, "models", tuple(self.models))
+        if not self.algorithms or not self.teachers or not self.models:
+            raise ValueError("algorithms, teachers and models must not be empty")
+        for m in self.models:
+            MODELS[m]                 # KeyError listing the valid names
         for name in self.algorithms:
-            ALGORITHMS[name]          # KeyError listing the valid names
-        for name in self.teachers:
-            TEACHERS[name]
-        if not self.algorithms or not self.teachers:
-            raise ValueError("algorithms and teachers must not be empty")
+            base, model = split_arm(name)
+            ALGORITHMS[base]          # KeyError listing the valid names
+            if model is not None:
+                if ALGORITHMS[base].learner_type is not None:
+                    raise ValueError(f"algorithm {name!r}: only bayes takes a model")
+                MODELS[model]
+        for what, names in (("algorithm", self.arms), ("teacher", self.teachers),
+                            ("model", self.models)):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise ValueError(f"{what} {dup[0]!r} given twice")
         if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) \
                 or self.episodes < 1:
             raise ValueError(f"episodes must be an int >= 1, got {self.episodes!r}")
@@ -137,22 +292,77 @@ class EvalConfig:
         if not (self.max_teaching_s > 0 and math.isfinite(self.max_teaching_s)):
             raise ValueError(f"max_teaching_s must be > 0, got {self.max_teaching_s!r}")
         self.teacher_params("noisy")   # validates epsilon, mu, delay (naming the bad one)
+        for spec in self.teachers:
+            TEACHERS[parse_teacher_spec(spec)[0]]   # KeyError: unknown name / bad path
+            self.teacher_params(spec)
 
-    def teacher_params(self, teacher: str) -> Any:
-        """The teacher's parameters with this grid's error model."""
-        from .teaching.teachers import FinalOnlyParams, NoisyParams, ShapingParams
+    @property
+    def arms(self) -> tuple[str, ...]:
+        """The grid's rows: ``bayes`` expanded to ``bayes:<model>`` per model, in order."""
+        out: list[str] = []
+        for a in self.algorithms:
+            out += [f"bayes:{m}" for m in self.models] if a == "bayes" else [a]
+        return tuple(out)
 
-        if teacher == "noisy":
-            return NoisyParams(shaping=ShapingParams(delay_median_s=self.delay_median_s),
-                               epsilon=self.noisy_epsilon, mu=self.noisy_mu)
-        if teacher == "final-only":
-            return FinalOnlyParams(delay_median_s=self.delay_median_s)
-        if teacher == "shaping":
-            return ShapingParams(delay_median_s=self.delay_median_s)
-        return None
+    def teacher_params(self, spec: str) -> Any:
+        """The parameters of teacher ``spec`` in this grid (None: call it without any).
+
+        A registered teacher gets its ``params_type()`` with this grid's reaction delay
+        (and, ``noisy``, its epsilon and mu), then the spec's ``key=value`` fields. An
+        import-path teacher is called as ``factory(task, rng)`` unless the spec sets
+        fields of its (dataclass) ``params_type``.
+        """
+        from .teaching import TEACHERS
+
+        name, items = parse_teacher_spec(spec)
+        factory = TEACHERS[name]
+        ptype = getattr(factory, "params_type", None)
+        registered = name in TEACHERS
+        if not items and not registered:
+            return None
+        if ptype is None or not dataclasses.is_dataclass(ptype):
+            if not items:
+                return None
+            raise ValueError(f"teacher spec {spec!r}: teacher {name!r} has no parameter "
+                             "dataclass (params_type)")
+        try:
+            params = ptype()
+            if registered:
+                if name == "noisy":
+                    params = dataclasses.replace(params, epsilon=self.noisy_epsilon,
+                                                 mu=self.noisy_mu)
+                params = _with_delay(params, self.delay_median_s)
+            if items:
+                fields = {f.name: f for f in dataclasses.fields(ptype)}
+                conv = {}
+                for key, text in items:
+                    if key not in fields:
+                        valid = ", ".join(f.name for f in fields.values()
+                                          if _is_number(getattr(params, f.name)))
+                        raise ValueError(f"teacher spec {spec!r}: {ptype.__name__} has no "
+                                         f"parameter {key!r}; number parameters: {valid}")
+                    conv[key] = _number(spec, ptype, key, getattr(params, key), text)
+                params = dataclasses.replace(params, **conv)
+        except (TypeError, ValueError) as exc:
+            msg = " ".join(str(exc).split())
+            raise ValueError(msg if msg.startswith("teacher spec") else
+                             f"teacher spec {spec!r}: {msg}") from None
+        return params
+
+    def make_teacher(self, spec: str, task: Any, rng: np.random.Generator) -> Any:
+        """Teacher ``spec`` for ``task``: ``factory(task, rng[, params=...])``."""
+        from .teaching import TEACHERS
+
+        factory = TEACHERS[parse_teacher_spec(spec)[0]]
+        params = self.teacher_params(spec)
+        return factory(task, rng) if params is None else factory(task, rng, params=params)
 
     def to_json(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return {**dataclasses.asdict(self), "arms": list(self.arms)}
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
 
 
 def _child(seed: int, *key: int) -> np.random.SeedSequence:
@@ -180,7 +390,10 @@ def episode_setup(seed: int, episode: int, world_params: Any = None) -> tuple[An
 
 @dataclass(frozen=True)
 class Job:
-    """One episode of the grid (picklable: it crosses process boundaries)."""
+    """One episode of the grid (picklable: it crosses process boundaries).
+
+    ``algorithm`` is an arm (``"counting"``, ``"bayes:progress"``), ``teacher`` a spec.
+    """
 
     algorithm: str
     teacher: str
@@ -190,24 +403,26 @@ class Job:
 
 
 def jobs_for(cfg: EvalConfig, params: dict[str, Any] | None = None) -> list[Job]:
-    """Every episode of the grid, algorithm-major."""
+    """Every episode of the grid, arm-major (``params`` by algorithm name)."""
     params = params or {}
-    return [Job(a, t, e, cfg, params.get(a)) for a in cfg.algorithms for t in cfg.teachers
-            for e in range(cfg.episodes)]
+    return [Job(a, t, e, cfg, params.get(split_arm(a)[0])) for a in cfg.arms
+            for t in cfg.teachers for e in range(cfg.episodes)]
 
 
 def run_job(job: Job) -> dict[str, Any]:
-    """Run one episode; its JSON record (``EpisodeResult.to_json`` plus ``episode``)."""
+    """Run one episode; its JSON record (``EpisodeResult.to_json`` plus ``episode``), with
+    ``algorithm`` the arm and ``teacher`` the spec."""
     from .baselines import ALGORITHMS
-    from .teaching import TEACHERS
 
     cfg = job.config
     task, layout, robot_seed = episode_setup(cfg.seed, job.episode)
-    teacher = TEACHERS[job.teacher](task, np.random.default_rng(_child(cfg.seed, job.episode, 2)),
-                                    params=cfg.teacher_params(job.teacher))
-    res = ALGORITHMS[job.algorithm].run(teacher, task, robot_seed, world=layout,
-                                        params=job.params, max_teaching_s=cfg.max_teaching_s)
-    return {"episode": job.episode, **res.to_json()}
+    teacher = cfg.make_teacher(job.teacher, task,
+                               np.random.default_rng(_child(cfg.seed, job.episode, 2)))
+    base, model = split_arm(job.algorithm)
+    res = ALGORITHMS[base].run(teacher, task, robot_seed, world=layout, params=job.params,
+                               model=model, max_teaching_s=cfg.max_teaching_s)
+    return {"episode": job.episode, **res.to_json(), "algorithm": job.algorithm,
+            "teacher": job.teacher}
 
 
 # --------------------------------------------------------------------------------------
@@ -339,9 +554,13 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
+def _stl(r: dict[str, Any], key: str = "signals_to_learn") -> float:
+    return math.inf if r[key] is None else r[key]
+
+
 def summarise(records: Sequence[dict[str, Any]], algorithms: Sequence[str] | None = None,
               teachers: Sequence[str] | None = None) -> list[dict[str, Any]]:
-    """One row per (algorithm, teacher) (module docstring), in the given order."""
+    """One row per (arm, teacher) (module docstring), in the given order."""
     algorithms = list(algorithms or dict.fromkeys(r["algorithm"] for r in records))
     teachers = list(teachers or dict.fromkeys(r["teacher"] for r in records))
     rows = []
@@ -351,21 +570,26 @@ def summarise(records: Sequence[dict[str, Any]], algorithms: Sequence[str] | Non
             n = len(rs)
             if n == 0:
                 continue
-            stl = [math.inf if r["signals_to_learn"] is None else r["signals_to_learn"]
-                   for r in rs]
+            stl = [_stl(r) for r in rs]
+            pstl = [_stl(r, "pair_signals_to_learn") for r in rs]
             errs = [r["execution_error_mm"] for r in rs if r["execution_error_mm"] is not None]
             k = sum(r["success"] for r in rs)
             rows.append({
                 "algorithm": a, "teacher": t, "episodes": n,
                 "success_rate": k / n,
                 "success_ci95": list(wilson(k, n)),
+                "pair_rate": sum(r["pair_correct"] for r in rs) / n,
                 "correct_rate": sum(r["correct"] for r in rs) / n,
                 "completion_rate": sum(r["completed"] for r in rs) / n,
                 "median_signals_to_learn": _finite_or_none(_quantile(stl, 0.5)),
                 "p90_signals_to_learn": _finite_or_none(_quantile(stl, 0.9)),
+                "median_pair_signals_to_learn": _finite_or_none(_quantile(pstl, 0.5)),
                 "learned_rate": sum(math.isfinite(s) for s in stl) / n,
                 "median_signals": _median(r["signals"] for r in rs),
                 "median_teaching_time_s": _median(r["teaching_time_s"] for r in rs),
+                "confident_rate": sum(r["confident"] for r in rs) / n,
+                "confident_wrong_rate": sum(r["confident"] and not r["correct"]
+                                            for r in rs) / n,
                 "median_execution_error_mm": _median(errs),
                 "executable_rate": len(errs) / n,
                 "give_up_rate": sum(r["gave_up"] for r in rs) / n,
@@ -379,12 +603,14 @@ def summarise(records: Sequence[dict[str, Any]], algorithms: Sequence[str] | Non
 
 def breakdown(records: Sequence[dict[str, Any]], algorithms: Sequence[str],
               teachers: Sequence[str]) -> list[dict[str, Any]]:
-    """Per (algorithm, teacher): success for ``Mov = 0`` and ``Mov >= 1`` tasks, the median
+    """Per (arm, teacher): success for ``Mov = 0`` and ``Mov >= 1`` tasks, the median
     signals to learn among the episodes that learned, and why the others failed.
 
-    Failure classes (wrong answer after at least one press): ``mov0_lock`` (true Mov >= 1,
-    learned Mov = 0), ``wrong_mov`` (any other wrong Mov), ``wrong_wrt`` (Mov right, WRT
-    wrong); ``no_press``: the teacher never pressed.
+    Failure classes (not a success after at least one press): ``mov0_lock`` (true
+    Mov >= 1, learned Mov = 0), ``wrong_mov`` (any other wrong Mov), ``wrong_wrt`` (Mov
+    right, WRT wrong), ``wrong_distance`` ((Mov, WRT) right but the separation more than
+    50 mm off or not learned; policy learners: the policy did not perform the task);
+    ``no_press``: the teacher never pressed.
     """
     rows = []
     for a in algorithms:
@@ -395,9 +621,10 @@ def breakdown(records: Sequence[dict[str, Any]], algorithms: Sequence[str],
             m0 = [r["success"] for r in rs if r["task"]["mov"] == 0]
             m1 = [r["success"] for r in rs if r["task"]["mov"] != 0]
             stl = [r["signals_to_learn"] for r in rs if r["signals_to_learn"] is not None]
-            wrong = [r for r in rs if not r["correct"] and r["signals"] > 0]
+            wrong = [r for r in rs if not r["success"] and r["signals"] > 0]
             lock = [r for r in wrong if r["task"]["mov"] >= 1 and r["learned"]["mov"] == 0]
             wmov = [r for r in wrong if r["learned"]["mov"] != r["task"]["mov"]]
+            wpair = [r for r in wrong if not r["pair_correct"]]
             rows.append({
                 "algorithm": a, "teacher": t,
                 "episodes_mov0": len(m0), "success_mov0": float(np.mean(m0)) if m0 else None,
@@ -406,14 +633,15 @@ def breakdown(records: Sequence[dict[str, Any]], algorithms: Sequence[str],
                 "median_signals_to_learn_if_learned": _median(stl),
                 "no_press": sum(r["signals"] == 0 for r in rs),
                 "mov0_lock": len(lock), "wrong_mov": len(wmov) - len(lock),
-                "wrong_wrt": len(wrong) - len(wmov),
+                "wrong_wrt": len(wpair) - len(wmov),
+                "wrong_distance": len(wrong) - len(wpair),
             })
     return rows
 
 
 def paired(records: Sequence[dict[str, Any]], teachers: Sequence[str], others: Sequence[str],
            reference: str = "bayes") -> list[dict[str, Any]]:
-    """``reference`` against each other algorithm on the same episodes, per teacher.
+    """``reference`` against each other arm on the same episodes, per teacher.
 
     ``both`` / ``only_reference`` / ``only_other``: episodes that succeed with both, only
     the reference, only the other. On the episodes where *both* learned (finite signals to
@@ -447,12 +675,24 @@ def paired(records: Sequence[dict[str, Any]], teachers: Sequence[str], others: S
     return rows
 
 
+def paired_all(records: Sequence[dict[str, Any]], arms: Sequence[str],
+               teachers: Sequence[str]) -> list[dict[str, Any]]:
+    """Every ``bayes`` arm against every baseline and every later ``bayes`` arm, teacher-major."""
+    refs = [a for a in arms if split_arm(a)[0] == "bayes"]
+    rows = []
+    for t in teachers:
+        for i, ref in enumerate(refs):
+            others = [a for a in arms if a not in refs[:i + 1]]
+            rows += paired(records, [t], others, reference=ref)
+    return rows
+
+
 def learning_curves(records: Sequence[dict[str, Any]], algorithm: str, teacher: str,
                     max_signals: int) -> tuple[np.ndarray, np.ndarray]:
     """``(right, learned)``, each ``(max_signals + 1,)``: after ``n`` presses, the fraction of
-    episodes whose answer (Mov, WRT) is right, and whose answer is right for good
-    (signals to learn ``<= n``). An episode that ended with fewer presses keeps its last
-    answer; ``n = 0`` is 0 (nothing taught yet)."""
+    episodes whose answer is right (pair and separation within 50 mm), and whose answer is
+    right for good (signals to learn ``<= n``). An episode that ended with fewer presses
+    keeps its last answer; ``n = 0`` is 0 (nothing taught yet)."""
     rs = [r for r in records if r["algorithm"] == algorithm and r["teacher"] == teacher]
     right = np.zeros(max_signals + 1)
     learned = np.zeros(max_signals + 1)
@@ -472,42 +712,59 @@ def learning_curves(records: Sequence[dict[str, Any]], algorithm: str, teacher: 
 # Report
 # --------------------------------------------------------------------------------------
 
-_COLORS = {"bayes": "#d62728", "counting": "#1f77b4", "append": "#2ca02c",
-           "qlearning": "#9467bd", "tamer": "#ff7f0e"}
+_COLORS = {"counting": "#1f77b4", "append": "#2ca02c", "qlearning": "#9467bd",
+           "tamer": "#ff7f0e"}
+_BAYES_COLORS = ("#d62728", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#7f7f7f")
+
+
+def _colors(arms: Sequence[str]) -> dict[str, str | None]:
+    bayes = [a for a in arms if split_arm(a)[0] == "bayes"]
+    return {a: _BAYES_COLORS[bayes.index(a) % len(_BAYES_COLORS)] if a in bayes
+            else _COLORS.get(a) for a in arms}
 
 
 def plot_curves(records: Sequence[dict[str, Any]], algorithms: Sequence[str],
-                teachers: Sequence[str], max_signals: int = 40):
-    """The learning curves figure (a matplotlib ``Figure``, Agg): a column per teacher."""
+                teachers: Sequence[str], max_signals: int = 40, ncols: int = 4):
+    """The learning curves figure (a matplotlib ``Figure``, Agg): a panel per teacher.
+
+    Per arm, solid: the fraction learned for good by *n* presses; dotted: the fraction
+    whose answer is right after *n* presses.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(4.6 * len(teachers), 8.0), layout="constrained")
+    ncols = max(1, min(ncols, len(teachers)))
+    nrows = math.ceil(len(teachers) / ncols)
+    fig = Figure(figsize=(4.6 * ncols, 3.8 * nrows + 1.2), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(2, len(teachers), sharex=True, sharey=True, squeeze=False)
+    axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)
     x = np.arange(max_signals + 1)
+    colors = _colors(algorithms)
     for c, t in enumerate(teachers):
+        ax = axes[c // ncols, c % ncols]
         for a in algorithms:
             right, learned = learning_curves(records, a, t, max_signals)
-            style = dict(color=_COLORS.get(a), lw=2.6 if a == "bayes" else 1.8, label=a,
-                         drawstyle="steps-post")
-            axes[0, c].plot(x, right, **style)
-            axes[1, c].plot(x, learned, **style)
-        axes[0, c].set_title(f"teacher: {t}", fontsize=13)
-        axes[1, c].set_xlabel("signals (presses)", fontsize=11)
-        for r in range(2):
-            ax = axes[r, c]
-            ax.set_ylim(-0.02, 1.02)
-            ax.set_xlim(0, max_signals)
-            ax.grid(alpha=0.3)
-            ax.tick_params(labelsize=10)
-    axes[0, 0].set_ylabel("fraction with (Mov, WRT) right\nafter n signals", fontsize=11)
-    axes[1, 0].set_ylabel("fraction learned for good\n(signals to learn ≤ n)", fontsize=11)
+            bayes = split_arm(a)[0] == "bayes"
+            ax.plot(x, learned, color=colors[a], lw=2.6 if bayes else 1.8, label=a,
+                    drawstyle="steps-post")
+            ax.plot(x, right, color=colors[a], lw=1.0, ls=":", drawstyle="steps-post")
+        ax.set_title(f"teacher: {t}", fontsize=11)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlim(0, max_signals)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=9)
+    for c in range(len(teachers), nrows * ncols):
+        axes[c // ncols, c % ncols].set_visible(False)
+    for r in range(nrows):
+        axes[r, 0].set_ylabel("fraction of episodes", fontsize=10)
+    for c in range(ncols):
+        axes[nrows - 1, c].set_xlabel("signals (presses)", fontsize=10)
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=len(algorithms), fontsize=11,
-               frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(algorithms), 6),
+               fontsize=10, frameon=False)
     n = len({r["episode"] for r in records})
-    fig.suptitle(f"Learning curves ({n} paired episodes per cell)", fontsize=14)
+    fig.suptitle(f"Learning curves ({n} paired episodes per cell): solid, learned for good "
+                 "(signals to learn ≤ n); dotted, right after n signals", fontsize=12)
     return fig
 
 
@@ -525,24 +782,53 @@ def _fmt(v: Any, kind: str = "") -> str:
 
 def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
     head = ("| algorithm | teacher | episodes | success | 95 % CI | (Mov, WRT) right | "
-            "completed | median signals to learn | p90 | median signals | "
-            "median teaching time (s) | median execution error (mm) | executable | "
-            "teacher gave up | mistaken presses |")
+            "completed | median signals to learn | p90 | median signals to learn (Mov, WRT) "
+            "| median signals | median teaching time (s) | confident | confident, wrong | "
+            "median execution error (mm) | executable | teacher gave up | mistaken presses |")
     sep = "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"
     lines = [head, sep]
     for r in rows:
         lines.append("| " + " | ".join([
             r["algorithm"], r["teacher"], str(r["episodes"]),
             _fmt(r["success_rate"], "pct"), _fmt(r["success_ci95"], "ci"),
-            _fmt(r["correct_rate"], "pct"), _fmt(r["completion_rate"], "pct"),
+            _fmt(r["pair_rate"], "pct"), _fmt(r["completion_rate"], "pct"),
             _fmt(r["median_signals_to_learn"], "signals"),
             _fmt(r["p90_signals_to_learn"], "signals"),
+            _fmt(r["median_pair_signals_to_learn"], "signals"),
             _fmt(r["median_signals"], "signals"),
-            _fmt(r["median_teaching_time_s"]), _fmt(r["median_execution_error_mm"]),
+            _fmt(r["median_teaching_time_s"]),
+            _fmt(r["confident_rate"], "pct"), _fmt(r["confident_wrong_rate"], "pct"),
+            _fmt(r["median_execution_error_mm"]),
             _fmt(r["executable_rate"], "pct"), _fmt(r["give_up_rate"], "pct"),
             f"{r['mistakes']:.1f}",
         ]) + " |")
     return "\n".join(lines)
+
+
+def teacher_tables(rows: Sequence[dict[str, Any]], arms: Sequence[str],
+                   teachers: Sequence[str]) -> str:
+    """Two teacher x arm tables: success (pair rate); median presses to learn and teaching
+    time."""
+    cell = {(r["teacher"], r["algorithm"]): r for r in rows}
+    head = "| teacher | " + " | ".join(arms) + " |"
+    sep = "|" + "|".join(["---"] * (len(arms) + 1)) + "|"
+    out1, out2 = [head, sep], [head, sep]
+    for t in teachers:
+        c1, c2 = [], []
+        for a in arms:
+            r = cell.get((t, a))
+            if r is None:
+                c1.append("")
+                c2.append("")
+                continue
+            c1.append(f"{_fmt(r['success_rate'], 'pct')} ({_fmt(r['pair_rate'], 'pct')})")
+            c2.append(f"{_fmt(r['median_signals_to_learn'], 'signals')} · "
+                      f"{_fmt(r['median_teaching_time_s'])} s")
+        out1.append(f"| {t} | " + " | ".join(c1) + " |")
+        out2.append(f"| {t} | " + " | ".join(c2) + " |")
+    return ("**Success** (in brackets: **(Mov, WRT) right**, the pair rate)\n\n"
+            + "\n".join(out1)
+            + "\n\n**Median signals to learn · median teaching time**\n\n" + "\n".join(out2))
 
 
 def _pct(v: float | None) -> str:
@@ -553,31 +839,31 @@ def breakdown_table(rows: Sequence[dict[str, Any]], summary: Sequence[dict[str, 
     rate = {(r["algorithm"], r["teacher"]): r["presses_per_min"] for r in summary}
     out = ["| algorithm | teacher | success, Mov = 0 | success, Mov ≥ 1 | presses per minute | "
            "learned | median signals to learn, if learned | no press | wrong: Mov = 0 read "
-           "for Mov ≥ 1 | wrong: other Mov | wrong: WRT |",
-           "|" + "|".join(["---"] * 11) + "|"]
+           "for Mov ≥ 1 | wrong: other Mov | wrong: WRT | wrong: separation |",
+           "|" + "|".join(["---"] * 12) + "|"]
     for r in rows:
         out.append(
             f"| {r['algorithm']} | {r['teacher']} | {_pct(r['success_mov0'])} "
             f"(n = {r['episodes_mov0']}) | {_pct(r['success_mov'])} (n = {r['episodes_mov']}) | "
             f"{rate.get((r['algorithm'], r['teacher']), float('nan')):.2f} | {r['learned']} | "
             f"{_fmt(r['median_signals_to_learn_if_learned'], 'signals')} | {r['no_press']} | "
-            f"{r['mov0_lock']} | {r['wrong_mov']} | {r['wrong_wrt']} |")
+            f"{r['mov0_lock']} | {r['wrong_mov']} | {r['wrong_wrt']} | "
+            f"{r['wrong_distance']} |")
     return "\n".join(out)
 
 
 def paired_table(rows: Sequence[dict[str, Any]]) -> str:
     if not rows:
-        return "(no reference algorithm in this run)"
-    ref = rows[0]["reference"]
-    out = [f"| teacher | {ref} vs | success: both | only {ref} | only the other | both "
-           f"learned | median signals to learn there: {ref} | the other | {ref} needed "
-           "fewer | more |",
-           "|" + "|".join(["---"] * 10) + "|"]
+        return "(no Bayesian learner in this run)"
+    out = ["| teacher | Bayesian learner | vs | success: both | only the Bayesian learner | "
+           "only the other | both learned | median signals to learn there: Bayesian | "
+           "the other | Bayesian needed fewer | more |",
+           "|" + "|".join(["---"] * 11) + "|"]
     for r in rows:
         kind = "signals" if r["both_learned"] else ""
         out.append(
-            f"| {r['teacher']} | {r['algorithm']} | {r['both']} | {r['only_reference']} | "
-            f"{r['only_other']} | {r['both_learned']} | "
+            f"| {r['teacher']} | {r['reference']} | {r['algorithm']} | {r['both']} | "
+            f"{r['only_reference']} | {r['only_other']} | {r['both_learned']} | "
             f"{_fmt(r['median_signals_to_learn_reference'], kind)} | "
             f"{_fmt(r['median_signals_to_learn_other'], kind)} | "
             f"{r['reference_fewer']} | {r['reference_more']} |")
@@ -641,13 +927,25 @@ def _git(*args: str) -> str | None:
         return None
 
 
-def _git_commit() -> str | None:
+def git_commit() -> str | None:
     """``HEAD`` (short), with ``+dirty`` if tracked source files differ from it."""
     head = _git("rev-parse", "--short", "HEAD")
     if not head:
         return None
     dirty = _git("status", "--porcelain", "--untracked-files=no", "--", "src")
     return head + ("+dirty" if dirty else "")
+
+
+def _teachers_text(cfg: dict[str, Any]) -> str:
+    """The setup paragraph's sentence on the teachers."""
+    return (f"Teachers: {', '.join(f'`{t}`' for t in cfg['teachers'])}, the simulated ones of "
+            f"`bayesteach.teaching.teachers` and `.human_teachers` with their defaults "
+            f"(patience 900 s, satisfied after two final presses) except: reaction delay "
+            f"median {cfg['delay_median_s']} s (every teacher but `late`, whose delay is its "
+            f"own); `noisy` has epsilon = {cfg['noisy_epsilon']} (mistaken presses) and "
+            f"mu = {cfg['noisy_mu']} (silence); a `name:key=value` teacher sets those fields "
+            f"of its parameters (`sabl:mu=…,epsilon=…`: SABL's trainer grid). Sessions end "
+            f"after {cfg.get('max_teaching_s', 900.0):g} s.")
 
 
 def write_report(result: dict[str, Any], path: Path, *, figure_dir: Path | None = None,
@@ -658,27 +956,28 @@ def write_report(result: dict[str, Any], path: Path, *, figure_dir: Path | None 
     figure_dir.mkdir(parents=True, exist_ok=True)
     cfg = result["config"]
     records, rows = result["episodes"], result["rows"]
-    algos, teachers = cfg["algorithms"], cfg["teachers"]
-    brk = result.get("breakdown") or breakdown(records, algos, teachers)
+    arms, teachers = _arms(cfg), cfg["teachers"]
+    brk = result.get("breakdown") or breakdown(records, arms, teachers)
     pair = result.get("paired")
     if pair is None:
-        pair = paired(records, teachers, algos) if "bayes" in algos else []
-    fig = plot_curves(records, algos, teachers)
+        pair = paired_all(records, arms, teachers)
+    fig = plot_curves(records, arms, teachers)
     meta = result.get("meta", {})
+    models = cfg.get("models") or []
     setup = textwrap.fill(
         f"{cfg['episodes']} paired episodes per cell: episode *e* has the same task (Mov ∈ "
         f"0..3, WRT ≠ Mov, separation 150-900 mm, uniform), start layout and teacher random "
         f"stream for every algorithm and teacher, from `SeedSequence({cfg['seed']})`. "
-        f"Teachers: the simulated ones of `bayesteach.teaching.teachers` with their defaults "
-        f"(patience 900 s, satisfied after two final presses, reaction delay median "
-        f"{cfg['delay_median_s']} s); `noisy` has epsilon = {cfg['noisy_epsilon']} (mistaken "
-        f"presses) and mu = {cfg['noisy_mu']} (silence). Code at commit "
+        f"The Bayesian learner `bayes:<model>` with the models "
+        f"{', '.join(f'`{m}`' for m in models) or '?'} (each with its default action "
+        f"selector, collapsed engine). {_teachers_text(cfg)} Code at commit "
         f"{meta.get('commit') or '?'}; {meta.get('episodes_run', len(records))} episodes in "
         f"{meta.get('wall_s', 0) / 60:.0f} min on {meta.get('workers', '?')} worker(s) "
         f"({meta.get('backend', 'local')}), Python {meta.get('python', '?')}.", width=92)
     png = figure_dir / "eval_curves.png"
-    fig.savefig(png, dpi=110)
+    fig.savefig(png, dpi=100)
     rel = png.relative_to(path.parent) if png.is_relative_to(path.parent) else png
+    limit = f"{cfg.get('max_teaching_s', 900.0):g} s"
     text = f"""# Evaluation: the Bayesian learner and four baselines
 
 Generated by `bayesteach evaluate` (`src/bayesteach/evaluation.py`; `python -m
@@ -690,26 +989,35 @@ bayesteach.evaluation` takes the same options); regenerate with
 
 {setup}
 
-## Results
+## Results by teacher
+
+{teacher_tables(rows, arms, teachers)}
+
+## All results
 
 {markdown_table(rows)}
 
-**Definitions.** *Success*: the learned (Mov, WRT) is right after the last press (at least
-one press: a default guess with no press does not count) and, for the policy learners
-(`qlearning`, `tamer`), their greedy policy run for 60 s from the start layout ends holding
-Mov (nothing, for Mov = 0) within 50 mm of the target separation from WRT. *(Mov, WRT)
-right*: the first half only. *Completed*: the robot ends holding Mov within 50 mm of the
-target separation, after executing the learned task from the start layout (`Capture(Mov)`
-then `Carry(WRT, d)`, or `Approach(WRT, d)` for Mov = 0; 120 s at most) or running the
-greedy policy (60 s); for the non-policy learners the learned (Mov, WRT) must be right too.
-*Signals to learn*: the first press after which the answer (Mov, WRT) is right after every
-later press; an episode that never learns counts as infinitely many, so a median or p90 is
-∞ when more than half (a tenth) of the episodes never learn. *Teaching time*: until the
-teacher is satisfied or gives up (900 s). *Execution error*: |dist(Mov, WRT) − d| of the
-true task at the end of the execution, median over the episodes that could be executed
-(*executable*: the Bayesian learner has no distance until it believes a final press came).
-*Teacher gave up*: the 900 s ran out. *Mistaken presses*: mean per episode (noisy teacher).
-95 % CI: Wilson interval of the success rate.
+**Definitions.** *Success*: the learned task after the last press (at least one press: a
+default guess with no press does not count) is right: (Mov, WRT) right **and** the learned
+separation within 50 mm of the true one (a learner that names no separation fails). For
+the policy learners (`qlearning`, `tamer`), whose knowledge is a policy: (Mov, WRT) right
+and their greedy policy, run for 60 s from the start layout, ends holding Mov (nothing,
+for Mov = 0) within 50 mm of the target separation from WRT. *(Mov, WRT) right* (the pair
+rate): the pair only, the success rate before issue 10. *Completed*: the robot ends
+holding Mov within 50 mm of the target separation, after executing the learned task from
+the start layout (`Capture(Mov)` then `Carry(WRT, d)`, or `Approach(WRT, d)` for Mov = 0;
+120 s at most) or running the greedy policy (60 s); for the non-policy learners the learned
+(Mov, WRT) must be right too. *Signals to learn*: the first press after which the answer is
+right (pair and separation within 50 mm; policy learners: the task their rollout performs)
+after every later press; *(Mov, WRT)*: the same for the pair only; an episode that never
+learns counts as infinitely many, so a median or p90 is ∞ when more than half (a tenth) of
+the episodes never learn. *Teaching time*: until the teacher is satisfied or gives up
+({limit}). *Confident*: the learner ended saying it is sure (`LearnedTask.confident`; the
+baselines and `woodward2009` never do); *confident, wrong*: and its answer is not right.
+*Execution error*: |dist(Mov, WRT) − d| of the true task at the end of the execution,
+median over the episodes that could be executed (*executable*: a learner with no
+separation cannot execute). *Teacher gave up*: the {limit} ran out. *Mistaken presses*:
+mean per episode. 95 % CI: Wilson interval of the success rate.
 
 ## Where the answers come from
 
@@ -717,34 +1025,34 @@ true task at the end of the execution, median over the episodes that could be ex
 
 *Presses per minute*: all presses over all teaching time. *Learned*: episodes with a finite
 signals to learn; their median is the signal efficiency of the episodes that did learn. The
-last three columns classify the episodes whose final answer was wrong (after at least one
-press).
+last four columns classify the episodes that did not succeed (after at least one press);
+*separation*: (Mov, WRT) right but the separation more than 50 mm off or never learned (a
+policy learner: its policy did not perform the task).
 
 ## Paired with the Bayesian learner
 
 {paired_table(pair)}
 
 The same episodes (task, layout, teacher stream) for both. *Both learned*: episodes in which
-both reached a (Mov, WRT) answer that stayed right; on those, the median signals to learn of
-each and in how many episodes the Bayesian learner needed fewer or more presses.
+both reached an answer that stayed right; on those, the median signals to learn of each and
+in how many episodes the Bayesian learner needed fewer or more presses.
 
 ## Learning curves
 
 ![learning curves]({rel})
 
-Top: fraction of the episodes whose answer (Mov, WRT) is right after *n* presses (an episode
-that ended earlier keeps its last answer). Bottom: fraction that have learned for good by
-*n* presses (signals to learn ≤ n; the median signals to learn is where a curve crosses 0.5).
+Solid: fraction of the episodes that have learned for good by *n* presses (signals to learn
+≤ n; the median signals to learn is where a curve crosses 0.5). Dotted: fraction whose
+answer is right after *n* presses (an episode that ended earlier keeps its last answer).
 
 ## What the comparison does and does not give the baselines
 
 - Every baseline knows which primitive it was executing when a press came, and counting and
-  append use it; the Bayesian model reads only the snapshot (D, Θ, H) at the press.
+  append use it; the Bayesian models read only what they observe of the room.
 - The baselines' `toward` separations are 150, 200, ..., 900 mm: the evaluated range, 50 mm
   apart, so one of them always lies within the teachers' 30 mm tolerance of the target.
   Random exploration therefore sometimes earns a final press from the final-only teacher,
-  which is most of what counting and append learn from it. The Bayesian robot aims at
-  distances sampled from its predictive model instead.
+  which is most of what counting and append learn from it.
 - The shaping teacher rewards every re-capture of Mov. Counting's held-ball votes profit
   from it; for Q-learning any discount makes the capture-release loop pay (the tuning chose
   gamma = 0), and TAMER's delay window credits the release before a quick re-capture.
@@ -754,7 +1062,10 @@ that ended earlier keeps its last answer). Bottom: fraction that have learned fo
 
 ## The learners
 
-- `bayes`: the paper's learner (`teaching.simulate`, collapsed engine, VI.J action selection).
+- `bayes:<model>`: the Bayesian learner (`teaching.simulate`, collapsed engine, the model's
+  default action selector) with a task model of `bayesteach.models.MODELS` (or an import
+  path): `woodward2009` is the paper's model and VI.J action selection, `progress` the
+  model of presses and silences.
 - `counting` ([13]-[15]): counts what the robot was doing at each press (held ball, faced
   ball, ball approached since the last press, the executing primitive's ball) as votes; the
   task is the argmax; explores with random primitives or primitives drawn proportionally to
@@ -785,8 +1096,12 @@ plan is done, or on a failed / 30 s timed-out goal).
 
 
 def _names(text: str, registry: Any, what: str) -> tuple[str, ...]:
+    """Comma-separated names; each registered, an import path, or (algorithms)
+    ``bayes:<model>``."""
+    from .registry import is_import_path
+
     names = tuple(n.strip() for n in text.split(",") if n.strip())
-    bad = [n for n in names if n not in registry]
+    bad = [n for n in names if n not in registry and not is_import_path(n)]
     if bad or not names:
         valid = ", ".join(registry)
         raise ValueError(f"unknown {what} {', '.join(map(repr, bad)) or '(none)'}; "
@@ -794,17 +1109,44 @@ def _names(text: str, registry: Any, what: str) -> tuple[str, ...]:
     return names
 
 
+def _floats(text: str, what: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ValueError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if not vals:
+        raise ValueError(f"{what} must not be empty")
+    return vals
+
+
 def register(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``evaluate`` to the ``bayesteach`` subcommands (``cli._EXTRA_COMMANDS``)."""
     p = subparsers.add_parser(
         "evaluate", help="every learner under every teacher, paired seeded episodes",
-        description="Run the Bayesian learner and the baselines (counting, append, "
-                    "qlearning, tamer) under the simulated teachers on the same seeded "
-                    "tasks and layouts; summary rows as JSON, a Markdown report.")
+        description="Run the Bayesian learner (one arm per task model) and the baselines "
+                    "(counting, append, qlearning, tamer) under the simulated teachers on "
+                    "the same seeded tasks and layouts; summary rows as JSON, a Markdown "
+                    "report.")
     p.add_argument("--algorithms", default="bayes,counting,append,qlearning,tamer",
-                   help="comma-separated (default: all)")
+                   help="comma-separated (default: all); bayes runs once per --models, "
+                        "bayes:MODEL once with MODEL")
+    p.add_argument("--models", default=None,
+                   help="the Bayesian learner's task models, comma-separated: registered "
+                        "(progress, woodward2009) or pkg.mod:Name (default: the default "
+                        "model)")
     p.add_argument("--teachers", default="shaping,final-only,noisy",
-                   help="comma-separated (default: all)")
+                   help="comma-separated teacher specs NAME[:key=value,...]: a registered "
+                        "teacher (shaping, final-only, noisy, sabl, double-tap, stray, late, "
+                        "raising-bar, captures-final) or pkg.mod:Name, optionally setting "
+                        "number fields of its parameters, e.g. sabl:mu=0.5,epsilon=0.2 "
+                        "(default: shaping,final-only,noisy)")
+    p.add_argument("--sabl-grid", action="store_true",
+                   help="add the SABL trainer grid: sabl:mu=M,epsilon=E for every M of "
+                        "--sabl-mu and E of --sabl-epsilon")
+    p.add_argument("--sabl-mu", default=",".join(f"{m:g}" for m in SABL_MU),
+                   help="--sabl-grid silences (default: %(default)s)")
+    p.add_argument("--sabl-epsilon", default=",".join(f"{e:g}" for e in SABL_EPSILON),
+                   help="--sabl-grid mistakes (default: %(default)s)")
     p.add_argument("--episodes", type=int, default=100, help="per cell (default: 100)")
     p.add_argument("--seed", type=int, default=2026, help="root seed (default: 2026)")
     p.add_argument("--workers", type=int, default=1, help="processes (default: 1)")
@@ -823,29 +1165,43 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--noisy-mu", type=float, default=0.0,
                    help="noisy teacher: probability a reward is withheld (default: 0.0)")
     p.add_argument("--delay-median", type=float, default=0.35,
-                   help="every teacher's median reaction delay, s (default: 0.35)")
-    p.add_argument("--max-teaching", type=float, default=900.0,
-                   help="session limit, simulated s (default: 900)")
+                   help="the teachers' median reaction delay, s (all but late; default: "
+                        "0.35)")
+    p.add_argument("--max-teaching-s", "--max-teaching", dest="max_teaching", type=float,
+                   default=900.0, help="session limit, simulated s (default: 900)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate, command_line=None)
     return p
 
 
-def cmd_evaluate(args: argparse.Namespace) -> int:
+def config_from_args(args: argparse.Namespace) -> EvalConfig:
+    """The :class:`EvalConfig` of ``bayesteach evaluate``'s options (ValueError/KeyError:
+    one line)."""
     from .baselines import ALGORITHMS
-    from .baselines.tuning import TUNING_RECORD
-    from .teaching import TEACHERS
+    from .models import MODELS
+
+    teachers = split_teachers(args.teachers)
+    if args.sabl_grid:
+        grid = sabl_grid(_floats(args.sabl_mu, "--sabl-mu"),
+                         _floats(args.sabl_epsilon, "--sabl-epsilon"))
+        teachers += tuple(t for t in grid if t not in teachers)
+    models = None if args.models is None else _names(args.models, MODELS, "model")
+    algorithms = tuple(a for a in _names(args.algorithms, ALGORITHMS, "algorithm"))
+    return EvalConfig(algorithms=algorithms, teachers=teachers, models=models,
+                      episodes=args.episodes, seed=args.seed,
+                      noisy_epsilon=args.noisy_epsilon, noisy_mu=args.noisy_mu,
+                      delay_median_s=args.delay_median, max_teaching_s=args.max_teaching)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .baselines import TUNING_RECORD
 
     record = Path(args.tuning) if args.tuning else TUNING_RECORD
     tuning = json.loads(record.read_text()) if record.is_file() else None
     if args.from_json:
         result = analyse(json.loads(Path(args.from_json).read_text()))
     else:
-        cfg = EvalConfig(algorithms=_names(args.algorithms, ALGORITHMS, "algorithm"),
-                         teachers=_names(args.teachers, TEACHERS, "teacher"),
-                         episodes=args.episodes, seed=args.seed,
-                         noisy_epsilon=args.noisy_epsilon, noisy_mu=args.noisy_mu,
-                         delay_median_s=args.delay_median, max_teaching_s=args.max_teaching)
+        cfg = config_from_args(args)
         command = args.command_line or shlex.join(
             ["bayesteach", "evaluate", *sys.argv[2:]] if sys.argv[1:2] == ["evaluate"]
             else ["bayesteach", "evaluate"])
@@ -866,24 +1222,33 @@ def main_evaluate(cfg: EvalConfig, *, workers: int = 1, backend: str = "local",
                   command: str = "", params: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run the grid; ``{"config", "command", "meta", "rows", "episodes"}`` (JSON-ready)."""
     t0 = time.perf_counter()
-    commit = _git_commit()        # before running: the code the episodes ran with
+    commit = git_commit()         # before running: the code the episodes ran with
     jobs = jobs_for(cfg, params)
     records = run_grid(jobs, workers=workers, backend=backend, address=address,
                        progress=progress)
+    wall = {a: float(np.mean([r["wall_time_s"] for r in records if r["algorithm"] == a]))
+            for a in cfg.arms}
     meta = {"commit": commit, "python": platform.python_version(),
             "workers": workers, "backend": backend, "episodes_run": len(records),
-            "wall_s": time.perf_counter() - t0}
+            "wall_s": time.perf_counter() - t0, "mean_episode_wall_s": wall}
     return analyse({"config": cfg.to_json(), "command": command, "meta": meta,
                     "episodes": records})
 
 
+def _arms(cfg: dict[str, Any]) -> list[str]:
+    return list(cfg.get("arms") or cfg["algorithms"])
+
+
 def analyse(result: dict[str, Any]) -> dict[str, Any]:
-    """Add ``rows``, ``breakdown`` and ``paired`` (against ``bayes``) from the episodes."""
+    """Add ``rows``, ``breakdown`` and ``paired`` (every ``bayes`` arm against the others)."""
     cfg, records = result["config"], result["episodes"]
-    algos, teachers = cfg["algorithms"], cfg["teachers"]
-    return {**result, "rows": summarise(records, algos, teachers),
-            "breakdown": breakdown(records, algos, teachers),
-            "paired": paired(records, teachers, algos) if "bayes" in algos else []}
+    if records and "pair_correct" not in records[0]:
+        raise ValueError("these episodes predate success requiring the separation (no "
+                         "'pair_correct'); run the evaluation again")
+    arms, teachers = _arms(cfg), cfg["teachers"]
+    return {**result, "rows": summarise(records, arms, teachers),
+            "breakdown": breakdown(records, arms, teachers),
+            "paired": paired_all(records, arms, teachers)}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -13,13 +13,19 @@ The related work of the paper (section II), each as a :class:`~.base.Learner` ru
     Knox & Stone's TAMER: a model of the human's reward, with delayed credit, acted on
     greedily.
 
-and ``bayes``, the paper's learner, through :func:`bayesteach.teaching.simulate`. All of
-them are picked by name from :data:`ALGORITHMS`.
+and ``bayes``, the Bayesian learner, through :func:`bayesteach.teaching.simulate` with a
+task model (``bayes`` with ``model="progress"`` runs as ``"bayes:progress"``). All of them
+are picked by name from :data:`ALGORITHMS`.
+
+The baselines' parameter defaults come from a tuning run (:mod:`.tuning`), recorded in
+:data:`TUNING_RECORD`. This package does not import :mod:`.tuning` (which runs the
+evaluation's grid: it sits above :mod:`bayesteach.evaluation`, not beside it).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,6 +36,7 @@ from ..world.physics import WorldParams, WorldState
 from .append import AppendLearner, AppendParams
 from .base import (
     COMPLETION_MM,
+    SUCCESS_MM,
     EpisodeResult,
     Learner,
     PolicyLearner,
@@ -46,6 +53,8 @@ from .tamer import TamerLearner, TamerParams
 __all__ = [
     "ALGORITHMS",
     "COMPLETION_MM",
+    "SUCCESS_MM",
+    "TUNING_RECORD",
     "Algorithm",
     "AppendLearner",
     "AppendParams",
@@ -64,6 +73,9 @@ __all__ = [
     "run_episode",
     "signals_to_learn",
 ]
+
+#: the record of the tuning run the baselines' parameter defaults come from
+TUNING_RECORD = Path(__file__).with_name("tuning_record.json")
 
 
 @dataclass(frozen=True)
@@ -87,13 +99,20 @@ class Algorithm:
 
     def run(self, teacher: Teacher, task: Task, seed: int, *,
             world: WorldState | None = None, world_params: WorldParams | None = None,
-            params: Any = None, **runner: Any) -> EpisodeResult:
-        """One episode: ``runner`` are :func:`~.base.run_episode`'s keyword options."""
+            params: Any = None, model: str | None = None,
+            **runner: Any) -> EpisodeResult:
+        """One episode: ``runner`` are :func:`~.base.run_episode`'s keyword options.
+
+        ``model`` (``bayes`` only): the task model, a registered name or an import path
+        (None: :data:`bayesteach.models.DEFAULT_MODEL`).
+        """
         if self.learner_type is None:
             if params is not None:
                 raise ValueError("bayes takes no parameters here")
             return run_bayes(teacher, task, seed, world=world, world_params=world_params,
-                             **runner)
+                             model=model, **runner)
+        if model is not None:
+            raise ValueError(f"{self.name} takes no model (only bayes does)")
         wp = world_params if world_params is not None else WorldParams()
         return run_episode(self.make(wp, params), teacher, task, np.random.SeedSequence(seed),
                            world=world, world_params=wp, **runner)

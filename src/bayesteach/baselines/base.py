@@ -21,21 +21,28 @@ The learned task is executed from the start layout, as the paper's Fig. 4:
 (:func:`execute_learned`). The execution error is ``|dist(Mov, WRT) - distance|`` of the
 *true* task at the end, as ``TeachingLoop.execute(target)`` measures it.
 
-Definitions used by the evaluation (``EVALUATION.md``):
+Definitions used by the evaluation (``EVALUATION.md``; tolerance ``SUCCESS_MM`` = 50 mm):
 
-*Correct*: the learned ``(Mov, WRT)`` equals the true one after the last press, with at
-least one press (a guess made with no press at all is not counted as learned).
+*Right* (a learned task, :meth:`EpisodeResult.learned_right`): its ``(Mov, WRT)`` is the
+true one and its separation is within 50 mm of the true one (no separation: not right).
+*Pair right* (:meth:`EpisodeResult.right`): the ``(Mov, WRT)`` half only.
+
+*Correct*: the learned task after the last press is right, with at least one press (a
+guess made with no press at all is not counted as learned). *Pair correct*: the same for
+the pair only.
 
 *Completed*: the robot ends holding the true Mov (nothing, for ``Mov = 0``) with
 ``|dist(Mov, WRT) - distance| <= completion_mm`` (50 mm), after executing the learned
 task (at most ``execution_timeout_s``) or, for a policy learner, after running its greedy
 policy for at most ``policy_horizon_s`` (60 s) from the start layout.
 
-*Success*: correct, and for a policy learner also completed.
+*Success*: correct; for a policy learner (its knowledge is a policy, its answer is read
+from a rollout of it): pair correct and completed, the greedy policy performing the task.
 
 *Signals to learn* (:func:`signals_to_learn`): the 1-based index of the first press after
-which the learned ``(Mov, WRT)`` is right after every later press too; ``inf`` if it is
-wrong after the last press or there was no press.
+which the learned task is right (pair and separation) after every later press too;
+``inf`` if it is wrong after the last press or there was no press. *Pair signals to
+learn*: the same for the pair only (the evaluation's definition before issue 10).
 """
 
 from __future__ import annotations
@@ -66,6 +73,7 @@ from ..world.physics import WorldParams, WorldState, _state, initial, observe, t
 
 __all__ = [
     "COMPLETION_MM",
+    "SUCCESS_MM",
     "EpisodeResult",
     "Learner",
     "PolicyLearner",
@@ -81,6 +89,9 @@ __all__ = [
 
 #: the completion tolerance (mm): the task counts as performed within this error
 COMPLETION_MM = 50.0
+
+#: a learned separation is right within this error of the true one (mm)
+SUCCESS_MM = 50.0
 
 
 @runtime_checkable
@@ -255,7 +266,7 @@ def task_from_rollout(ro: Rollout) -> LearnedTask:
 def signals_to_learn(correct: Sequence[bool]) -> float:
     """Presses needed: the first 1-based ``i`` with ``correct[i-1:]`` all true, else ``inf``.
 
-    ``correct[k]`` says whether the learned ``(Mov, WRT)`` was right after press ``k + 1``.
+    ``correct[k]`` says whether the learned task was right after press ``k + 1``.
 
     >>> signals_to_learn([False, True, False, True, True])
     4
@@ -277,11 +288,15 @@ class EpisodeResult:
 
     Attributes
     ----------
+    algorithm : str
+        The algorithm's name; the Bayesian learner's is ``"bayes:<model>"``.
     learned_after : tuple of LearnedTask
         The learned task after each press, in order.
     execution_error_mm : float or None
         ``|dist(Mov, WRT) - distance|`` of the true task after execution (None: the
         learned task had no distance, nothing was executed).
+    model : str or None
+        The Bayesian learner's model (None for the baselines).
     """
 
     algorithm: str
@@ -298,46 +313,72 @@ class EpisodeResult:
     policy: bool
     mistakes: int = 0
     wall_time_s: float = 0.0
+    model: str | None = None
 
     @property
     def n_signals(self) -> int:
         return len(self.press_times)
 
     def right(self, lt: LearnedTask) -> bool:
+        """Whether ``lt``'s ``(Mov, WRT)`` is the true pair."""
         return (lt.mov, lt.wrt) == (self.task.mov, self.task.wrt)
 
+    def distance_error(self, lt: LearnedTask) -> float | None:
+        """``|lt.distance_mm - d|`` of the true ``d`` (None: ``lt`` has no separation)."""
+        return None if lt.distance_mm is None else abs(lt.distance_mm - self.task.distance_mm)
+
+    def learned_right(self, lt: LearnedTask) -> bool:
+        """The pair is right and the separation within :data:`SUCCESS_MM` of the truth."""
+        err = self.distance_error(lt)
+        return self.right(lt) and err is not None and err <= SUCCESS_MM
+
     @property
-    def correct(self) -> bool:
+    def pair_correct(self) -> bool:
         return self.n_signals > 0 and self.right(self.learned)
 
     @property
+    def correct(self) -> bool:
+        return self.n_signals > 0 and self.learned_right(self.learned)
+
+    @property
     def success(self) -> bool:
-        return self.correct and (self.completed or not self.policy)
+        if self.policy:
+            return self.pair_correct and self.completed
+        return self.correct
 
     @property
     def signals_to_learn(self) -> float:
+        return signals_to_learn([self.learned_right(lt) for lt in self.learned_after])
+
+    @property
+    def pair_signals_to_learn(self) -> float:
         return signals_to_learn([self.right(lt) for lt in self.learned_after])
 
     def to_json(self) -> dict[str, Any]:
         lt = self.learned
-        stl = self.signals_to_learn
+        stl, pstl = self.signals_to_learn, self.pair_signals_to_learn
         return {
-            "algorithm": self.algorithm, "teacher": self.teacher,
+            "algorithm": self.algorithm, "teacher": self.teacher, "model": self.model,
             "task": {"mov": self.task.mov, "wrt": self.task.wrt,
                      "distance_mm": self.task.distance_mm},
             "learned": {"mov": lt.mov, "wrt": lt.wrt, "distance_mm": lt.distance_mm,
-                        "probability": lt.probability},
-            "correct_after": [self.right(x) for x in self.learned_after],
+                        "probability": lt.probability, "confident": bool(lt.confident)},
+            "correct_after": [self.learned_right(x) for x in self.learned_after],
+            "pair_after": [self.right(x) for x in self.learned_after],
             "signals": self.n_signals,
             "signals_to_learn": None if math.isinf(stl) else int(stl),
+            "pair_signals_to_learn": None if math.isinf(pstl) else int(pstl),
             "teaching_time_s": self.teaching_time_s,
             "gave_up": self.gave_up,
             "execution_status": self.execution_status,
             "execution_error_mm": self.execution_error_mm,
+            "distance_error_mm": self.distance_error(lt),
             "completed": self.completed,
             "policy": self.policy,
+            "pair_correct": self.pair_correct,
             "correct": self.correct,
             "success": self.success,
+            "confident": bool(lt.confident),
             "mistakes": self.mistakes,
             "wall_time_s": self.wall_time_s,
         }
@@ -464,27 +505,34 @@ def run_bayes(teacher: Teacher, task: Task, seed: int, *,
               max_teaching_s: float = 900.0, replan_wait_s: float = 3.0,
               goal_timeout_s: float = 30.0, execution_timeout_s: float = 120.0,
               policy_horizon_s: float = 60.0, completion_mm: float = COMPLETION_MM,
-              engine: str = "collapsed") -> EpisodeResult:
+              model: str | None = None, engine: str = "collapsed") -> EpisodeResult:
     """The Bayesian learner's episode: :func:`bayesteach.teaching.simulate`, as an EpisodeResult.
 
     ``seed`` is passed to ``simulate`` (action selection, camera; the layout too unless
-    ``world`` is given); ``simulate`` executes the learned task itself (Fig. 4). The options
-    are :func:`run_episode`'s (``policy_horizon_s`` is unused: not a policy learner).
+    ``world`` is given); ``simulate`` executes the learned task itself (Fig. 4). ``model``:
+    a registered name or an import path ``pkg.mod:Name`` (None:
+    :data:`bayesteach.models.DEFAULT_MODEL`), with its default selector. The options are
+    :func:`run_episode`'s (``policy_horizon_s`` is unused: not a policy learner). The
+    result's ``algorithm`` is ``"bayes:<model>"``.
     """
+    from ..models import DEFAULT_MODEL
     from ..teaching.loop import LoopParams, simulate
 
+    model = DEFAULT_MODEL if model is None else model
     wall0 = time.perf_counter()
     after: list[LearnedTask] = []
     params = LoopParams(replan_wait_s=replan_wait_s, goal_timeout_s=goal_timeout_s,
                         max_teaching_s=max_teaching_s, execution_timeout_s=execution_timeout_s)
-    res = simulate(task, teacher, seed, world_params=world_params, world=world, engine=engine,
-                   params=params, on_signal=lambda loop, rep: after.append(loop.learned()))
+    res = simulate(task, teacher, seed, world_params=world_params, world=world, model=model,
+                   engine=engine, selector=None, params=params,
+                   on_signal=lambda loop, rep: after.append(loop.learned()))
     lt, ex = res.learned, res.execution
     completed = (ex.error_mm is not None and ex.error_mm <= completion_mm
                  and (lt.mov, lt.wrt) == (task.mov, task.wrt))
     return EpisodeResult(
-        algorithm="bayes", teacher=teacher.name, task=task, learned=lt,
+        algorithm=f"bayes:{model}", teacher=teacher.name, task=task, learned=lt,
         learned_after=tuple(after), press_times=tuple(r.t for r in res.reports),
         teaching_time_s=res.teaching_time_s, gave_up=res.gave_up,
         execution_status=ex.status, execution_error_mm=ex.error_mm, completed=completed,
-        policy=False, mistakes=_mistakes(teacher), wall_time_s=time.perf_counter() - wall0)
+        policy=False, mistakes=_mistakes(teacher), wall_time_s=time.perf_counter() - wall0,
+        model=model)

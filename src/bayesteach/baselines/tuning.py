@@ -30,13 +30,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..evaluation import EvalConfig, Job, git_commit, run_grid, summarise
+from . import ALGORITHMS, TUNING_RECORD
+
 __all__ = ["FIXED", "GRIDS", "TUNING_RECORD", "TUNING_SEED", "choose", "main", "tune"]
 
 #: not an evaluation seed (``bayesteach evaluate`` defaults to 2026)
 TUNING_SEED = 99
-
-#: the record of the run the parameters' defaults come from (``--json`` of that run)
-TUNING_RECORD = Path(__file__).with_name("tuning_record.json")
 
 GRIDS: dict[str, dict[str, list[Any]]] = {
     "counting": {"epsilon": [0.1, 0.3, 0.6, 0.9], "pseudo_count": [0.1, 1.0],
@@ -80,9 +80,6 @@ def _stage(algorithms: list[str], settings: dict[str, list[dict[str, Any]]], fir
            n: int, seed: int, teacher: str, workers: int,
            progress: bool) -> dict[str, list[dict[str, Any]]]:
     """Episodes ``first .. first + n - 1`` for every setting; rows per algorithm."""
-    from ..evaluation import EvalConfig, Job, run_grid, summarise
-    from . import ALGORITHMS
-
     jobs: list[Job] = []
     meta: list[tuple[str, dict[str, Any]]] = []
     for algo in algorithms:
@@ -101,7 +98,7 @@ def _stage(algorithms: list[str], settings: dict[str, list[dict[str, Any]]], fir
         out[algo].append({
             "params": setting, "episodes": n, "first_episode": first,
             "successes": sum(r["success"] for r in recs),
-            "correct": sum(r["correct"] for r in recs),
+            "correct": sum(r["pair_correct"] for r in recs),
             "median_signals_to_learn": row["median_signals_to_learn"],
             "median_teaching_time_s": row["median_teaching_time_s"],
             "records": recs,
@@ -110,8 +107,6 @@ def _stage(algorithms: list[str], settings: dict[str, list[dict[str, Any]]], fir
 
 
 def _combined(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
-    from ..evaluation import summarise
-
     recs = a["records"] + b["records"]
     row = summarise(recs)[0]
     return {"params": a["params"], "episodes": len(recs),
@@ -129,9 +124,7 @@ def tune(algorithms: list[str], *, episodes: int = 20, confirm: int = 40, finali
          seed: int = TUNING_SEED, teacher: str = "shaping", workers: int = 1,
          progress: bool = False) -> dict[str, Any]:
     """Run both stages (module docstring); a JSON-ready record of every result."""
-    from ..evaluation import _git_commit
-
-    commit = _git_commit()
+    commit = git_commit()
     stage1 = _stage(algorithms, {a: _settings(a) for a in algorithms}, 0, episodes, seed,
                     teacher, workers, progress)
     best = {a: sorted(stage1[a], key=_key)[:finalists] for a in algorithms}
