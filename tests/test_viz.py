@@ -25,6 +25,13 @@ from bayesteach.viz import (
     save_figures,
     trajectory_figure,
 )
+from bayesteach.viz.belief import (
+    belief_history,
+    comparison_figure,
+    press_types_figure,
+    separation_figure,
+    session_truth,
+)
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "paper_session.jsonl"
 RING = 63.5 + 35.0  # a held ball sits this far ahead of the robot's centre (physics.py)
@@ -353,7 +360,7 @@ def test_execution_figure_without_distance_and_bad_ball(execution):
 def test_save_figures_writes_pngs(tmp_path, paper, paper_report, execution):
     out = tmp_path / "a" / "b"
     paths = save_figures(out, paper, paper_report, execution, dpi=DPI)
-    assert set(paths) == {"trajectory", "distances", "convergence", "execution"}
+    assert set(paths) == {"trajectory", "distances", "convergence", "types", "execution"}
     assert {p.name for p in out.iterdir()} == {f"{n}.png" for n in paths}
     png_ok(paths["trajectory"], (9.0, 6.6))
     png_ok(paths["execution"], (9.0, 6.6))
@@ -364,7 +371,7 @@ def test_save_figures_writes_pngs(tmp_path, paper, paper_report, execution):
 def test_save_figures_without_execution(tmp_path, paper):
     session = with_rejection(paper)
     paths = save_figures(tmp_path, session, infer_session(session), dpi=DPI)
-    assert set(paths) == {"trajectory", "distances", "convergence"}
+    assert set(paths) == {"trajectory", "distances", "convergence", "types"}
     png_ok(paths["distances"], (7.5, 4.6))
     single = single_signal()
     paths = save_figures(tmp_path / "one", single, infer_session(single), dpi=DPI)
@@ -393,3 +400,147 @@ def test_figures_from_threads(paper, paper_report):
         th.join()
     assert not errors
     assert sizes[0] == sizes[2] and sizes[1] == sizes[3] and sizes[0] != sizes[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# Any registered model: the progress model's task variables, separation, press types
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def progress_report(paper):
+    return infer_session(paper, "progress")
+
+
+@pytest.fixture(scope="module")
+def progress_history(paper):
+    return belief_history(paper, "progress")
+
+
+def test_convergence_rows_are_the_models_task_variables(progress_report):
+    fig = convergence_figure(progress_report, n_balls=3)
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles[:6] == [
+        "P(Mov = k) after each signal", "Entropy of Mov after each signal",
+        "P(WRT = k) after each signal", "Entropy of WRT after each signal",
+        "P(separation) after each signal", "Entropy of separation after each signal"]
+    ax_mp, _, _, _, ax_sp, ax_sh = fig.axes[:6]
+    (line,) = lines_with_gid(ax_mp, "mov=0")
+    assert line.get_label() == "Mov = 0 (the robot itself)"
+    # the separation grid (59 values) is a heat map: one column per signal
+    (im,) = ax_sp.images
+    grid = im.get_array()
+    n = len(progress_report.signals)
+    assert grid.shape == (59, n)
+    np.testing.assert_allclose(grid[:, -1],
+                               list(progress_report.signals[-1].marginals["separation"].values()))
+    (hmax,) = lines_with_gid(ax_sh, "max entropy")
+    assert hmax.get_ydata()[0] == pytest.approx(math.log2(59))
+    want = progress_report.posterior.max_entropy("separation")
+    assert hmax.get_ydata()[0] == pytest.approx(want)
+    assert fig.get_suptitle().startswith("Convergence of Mov, WRT and separation (9 signals")
+    described = progress_report.posterior.model.describe(progress_report.learned)
+    assert fig.get_suptitle().endswith(f"; learned: {described})")
+
+
+def test_belief_history_matches_the_report(paper, progress_report, progress_history):
+    h = progress_history
+    assert h.names == ("mov", "wrt", "separation")
+    assert len(h.steps) == len(progress_report.signals) == 9
+    for step, rep in zip(h.steps, progress_report.signals, strict=True):
+        assert step.joint.sum() == pytest.approx(1.0)
+        sep = step.joint.sum(axis=(0, 1))
+        np.testing.assert_allclose(sep, list(rep.marginals["separation"].values()), atol=1e-12)
+        mov = step.joint.sum(axis=(1, 2))
+        np.testing.assert_allclose(mov, list(rep.marginals["mov"].values()), atol=1e-12)
+    # right after the last press: the posterior of the session cut there (the report's own
+    # posterior has also seen the silence after it)
+    events = list(paper.events)
+    cut = max(i for i, e in enumerate(events) if isinstance(e, SignalEvent))
+    upto = infer_session(Session(paper.header, events[: cut + 1]), "progress")
+    last = h.steps[-1]
+    assert last.learned == upto.learned
+    cond = h.conditional(last, "separation", {"mov": last.learned.mov, "wrt": last.learned.wrt})
+    _, want = h.model.separation_curve(upto.posterior, last.learned.mov, last.learned.wrt)
+    np.testing.assert_allclose(cond, want, atol=1e-12)
+
+
+def test_separation_figure_curves_and_truth(progress_history):
+    h = progress_history
+    truth = session_truth(Session(Header(balls=(1, 2, 3), room=(3000.0, 3000.0),
+                                         meta={"task": {"mov": 1, "wrt": 2,
+                                                        "distance_mm": 305.0}}), []))
+    assert (truth.mov, truth.wrt, truth.distance_mm) == (1, 2, 305.0)
+    fig = separation_figure(h, truth=truth)
+    ax_c, ax_h = fig.axes[:2]
+    lt = h.steps[-1].learned
+    mov, wrt = h.model.value_label("mov", lt.mov), h.model.value_label("wrt", lt.wrt)
+    assert fig.get_suptitle().endswith(f"given Mov = {mov}, WRT = {wrt} (the learned pair)")
+    assert ax_c.get_xlabel() == "target separation (mm)"
+    assert ax_h.get_ylabel() == "target separation (mm)"
+    # one curve per press, stacked at its press number, on one scale
+    for step in h.steps:
+        (line,) = lines_with_gid(ax_c, f"press {step.signal}")
+        np.testing.assert_array_equal(line.get_xdata(), h.values[2])
+        p = h.conditional(step, "separation", {"mov": lt.mov, "wrt": lt.wrt})
+        y = np.asarray(line.get_ydata()) - step.signal
+        assert np.argmax(y) == np.argmax(p)
+        assert y.min() >= 0.0
+    (true_line,) = lines_with_gid(ax_c, "truth")
+    assert true_line.get_xdata()[0] == 305.0
+    (im,) = ax_h.images
+    assert im.get_array().shape == (59, len(h.steps))
+
+
+def test_press_types_figure_stacks_each_press(progress_report):
+    fig = press_types_figure(progress_report, type_names=("mistake", "facing", "progress",
+                                                          "capture", "target", "repeat"))
+    (ax,) = fig.axes
+    containers = ax.containers
+    assert [c.get_label() for c in containers] == ["mistake", "facing", "progress",
+                                                   "capture", "target", "repeat"]
+    tops = np.zeros(len(progress_report.signals))
+    for c in containers:
+        heights = [b.get_height() for b in c]
+        want = [r.type[c.get_label()] for r in progress_report.signals]
+        np.testing.assert_allclose(heights, want)
+        tops += heights
+    np.testing.assert_allclose(tops, 1.0)
+    assert ax.get_ylabel() == "P(type of this press)" and ax.get_xlabel() == "press"
+
+
+def test_press_types_figure_woodward(paper_report):
+    fig = press_types_figure(paper_report)
+    assert [c.get_label() for c in fig.axes[0].containers] == ["final", "attention",
+                                                               "distance"]
+
+
+def test_comparison_figure(paper, progress_history):
+    wood = belief_history(paper, "woodward2009")
+    truth = LearnedTask(mov=1, wrt=2, distance_mm=305.0, probability=1.0)
+    fig = comparison_figure({"woodward2009": wood, "progress": progress_history}, truth)
+    ax_pp, ax_pt, ax_sp, ax_st = fig.axes
+    for name, h in (("woodward2009", wood), ("progress", progress_history)):
+        (line,) = lines_with_gid(ax_pp, f"{name} pair")
+        want = [float(s.joint[1, 1].sum()) for s in h.steps]  # Mov = 1, WRT = 2
+        np.testing.assert_allclose(line.get_ydata(), want)
+        assert line.get_label().startswith(f"{name} (9 presses")
+        (sep,) = lines_with_gid(ax_sp, f"{name} separation")
+        got = np.asarray(sep.get_ydata(), dtype=float)
+        want = [np.nan if s.learned.distance_mm is None else s.learned.distance_mm
+                for s in h.steps]
+        np.testing.assert_allclose(got, want)
+    assert ax_pp.get_ylabel() == "P(Mov = 1, WRT = 2)"
+    assert ax_pt.get_xlabel() == "teaching time (s)" and ax_sp.get_xlabel() == "press"
+    (true_line,) = lines_with_gid(ax_st, "truth")
+    assert true_line.get_ydata()[0] == 305.0
+
+
+def test_save_figures_progress(tmp_path, paper, progress_report, progress_history, execution):
+    paths = save_figures(tmp_path, paper, progress_report, execution, dpi=DPI,
+                         history=progress_history)
+    assert set(paths) == {"trajectory", "distances", "convergence", "types", "separation",
+                          "execution"}
+    png_ok(paths["convergence"], (12.5, 7.2 / 2 * 3))
+    png_ok(paths["separation"], (12.5, 5.2))
+    png_ok(paths["types"], (10.0, 4.4))

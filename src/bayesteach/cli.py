@@ -170,43 +170,115 @@ def _print_summary(result: Any, out: Any) -> None:
         print(f"executed: {ex['status']}", file=out)
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
-    from pathlib import Path
+#: the models the demo teaches side by side: the paper's, then the project's default
+DEMO_MODELS = ("woodward2009", "progress")
 
+
+def _demo_run(args: argparse.Namespace, model: str, out: Any, world: Any) -> dict[str, Any]:
+    """One model taught the demo's task: files and figures in ``out``, its summary."""
+    from .replay import infer_session, make_model
     from .session import write_session
     from .teaching.progress import LiveProgress
     from .viz import save_figures
-    from .world.physics import WorldParams, initial
+    from .viz.belief import belief_history
 
-    _teacher_factory(args)  # a bad --model or --teacher fails before anything is written
-    out = Path(args.out)
+    run = argparse.Namespace(**{**vars(args), "model": model})
+    readout = make_model(model, args.balls)
+    with LiveProgress(n_balls=args.balls, model=readout, enabled=not args.quiet,
+                      title=f"{model}: the robot's belief after each reward") as live:
+        result = _simulate(run, on_signal=live.update, world=world)
     out.mkdir(parents=True, exist_ok=True)
-    # the paper's room: the robot starts at (1300, 1400) mm (Fig. 3)
-    world = initial(WorldParams(n_balls=args.balls), None, robot=[1300.0, 1400.0, 0.0],
-                    balls=PAPER_BALLS[: args.balls]) if args.balls == 3 else None
-    with LiveProgress(n_balls=args.balls, enabled=not args.quiet) as live:
-        result = _simulate(args, on_signal=live.update, world=world)
     session_path = out / "session.jsonl"
     write_session(result.session, session_path)
     write_session(result.execution.session, out / "execution.jsonl")
-    from .replay import infer_session
-
-    report = infer_session(result.session, args.model, args.engine)
-    figures = save_figures(out, result.session, report, result.execution.session)
-    summary = {**result.summary(), "seed": args.seed, "teacher": args.teacher,
-               "model": args.model,
+    report = infer_session(result.session, model, args.engine)
+    history = belief_history(result.session, model, args.engine)
+    figures = save_figures(out, result.session, report, result.execution.session,
+                           history=history)
+    lt, truth = result.learned, result.truth
+    summary = {**result.summary(), "model": model,
+               "selector": result.session.header.meta.get("selector"),
+               "described": readout.describe(lt), "confident": lt.confident,
+               "correct_pair": (lt.mov, lt.wrt) == (truth.mov, truth.wrt),
                "session_file": str(session_path),
+               "execution_file": str(out / "execution.jsonl"),
                "figures": {k: str(v) for k, v in figures.items()},
                "wall_time_s": result.wall_time_s,
                "speedup_vs_real_time": result.teaching_time_s / max(result.wall_time_s, 1e-9)}
     if "session_id" in result.extra:
         summary["session_id"] = result.extra["session_id"]
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _print_summary(result, sys.stdout)
-    print(f"wrote {session_path}, {out / 'summary.json'} and {len(figures)} figures in {out}/")
-    print("note: with the paper's model a simulated shaping session learns the right ball pair "
-          "about a third of the time (EVALUATION.md; the failure modes are in the README)")
+    return {"summary": summary, "history": history}
+
+
+def _print_demo_table(truth: Any, runs: dict[str, dict[str, Any]], out: Any) -> None:
+    """The runs side by side: one column per model."""
+    from .models import describe_task
+
+    rows: list[tuple[str, ...]] = [("", *runs)]
+    cells = {
+        "learned": lambda s: s["described"],
+        "right pair": lambda s: "yes" if s["correct_pair"] else "no",
+        "separation": lambda s: ("?" if s["learned"]["distance_mm"] is None else
+                                 f"{s['learned']['distance_mm']:.0f} mm (true "
+                                 f"{truth.distance_mm:.0f})"),
+        "P(pair)": lambda s: f"{s['learned']['probability']:.2f}"
+                             + (", sure" if s["confident"] else ""),
+        "presses": lambda s: str(s["signals"]),
+        "teaching time": lambda s: f"{s['teaching_time_s']:.0f} s",
+        "execution": lambda s: (s["execution"]["status"] if s["execution"]["error_mm"] is None
+                                else f"{s['execution']['status']}, error "
+                                     f"{s['execution']['error_mm']:.0f} mm"),
+        "wall time": lambda s: f"{s['wall_time_s']:.1f} s",
+    }
+    for label, cell in cells.items():
+        rows.append((label, *[cell(r["summary"]) for r in runs.values()]))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    print(f"task: {describe_task(truth.mov, truth.wrt, truth.distance_mm)}", file=out)
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip(), file=out)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .teaching import Task
+    from .viz.belief import comparison_figure
+    from .world.physics import WorldParams, initial
+
+    models = DEMO_MODELS if args.model is None else (args.model,)
+    for model in models:  # a bad --model or --teacher fails before anything is written
+        _teacher_factory(argparse.Namespace(**{**vars(args), "model": model}))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    # the paper's room: the robot starts at (1300, 1400) mm (Fig. 3)
+    world = initial(WorldParams(n_balls=args.balls), None, robot=[1300.0, 1400.0, 0.0],
+                    balls=PAPER_BALLS[: args.balls]) if args.balls == 3 else None
+    truth = Task(mov=args.mov, wrt=args.wrt, distance_mm=args.distance)
+    runs = {m: _demo_run(args, m, out / _safe_dir(m), world) for m in models}
+    written = [str(out / _safe_dir(m)) + "/" for m in models]
+    comparison = out / "comparison.png"
+    fig = comparison_figure({m: r["history"] for m, r in runs.items()}, truth)
+    fig.savefig(comparison, dpi=120, format="png")
+    summary = {"truth": {"mov": truth.mov, "wrt": truth.wrt,
+                         "distance_mm": truth.distance_mm},
+               "seed": args.seed, "teacher": args.teacher, "models": list(models),
+               "runs": {m: r["summary"] for m, r in runs.items()},
+               "comparison_figure": str(comparison)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    _print_demo_table(truth, runs, sys.stdout)
+    print(f"wrote {', '.join(written)} (session, execution, figures, summary.json each), "
+          f"{comparison} and {out / 'summary.json'}")
+    if "woodward2009" in models:
+        print("note: with the paper's model a simulated shaping session learns the right ball "
+              "pair about a third of the time (EVALUATION.md; the failure modes are in the "
+              "README)")
     return 0
+
+
+def _safe_dir(model: str) -> str:
+    """A model's output directory name (an import path's ``:`` and ``.`` made safe)."""
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in model)
 
 
 #: the demo's room (mm): ball 1 to be moved to a foot from ball 2, as in the paper
@@ -313,9 +385,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="the paper's demonstration, with figures",
                           description="Teach the paper's task (ball 1 to one foot, 305 mm, "
-                                      "from ball 2) with the shaping teacher; show progress; "
-                                      "write the session, a summary and figures.")
+                                      "from ball 2) in the paper's room with the shaping "
+                                      "teacher, to the paper's model and to the default "
+                                      "model side by side; show progress; write each "
+                                      "session, its figures, a comparison and a summary.")
     add_task_args(demo, mov=1, wrt=2, distance=305.0)
+    for action in demo._actions:  # the demo teaches both models unless told one
+        if action.dest == "model":
+            action.default = None
+            action.help = (f"teach only this model: a registered one or an import path "
+                           f"package.module:Name (default: both {' and '.join(DEMO_MODELS)}, "
+                           f"side by side)")
     demo.add_argument("--out", default="out", help="output directory (default: out/)")
     demo.add_argument("--quiet", action="store_true", help="no live progress display")
     demo.set_defaults(func=cmd_demo)

@@ -25,6 +25,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -36,7 +37,7 @@ from matplotlib.ticker import MaxNLocator
 
 from bayesteach.geometry import distances, separations
 from bayesteach.models import LearnedTask
-from bayesteach.replay import InferenceReport, SignalReport
+from bayesteach.replay import InferenceReport, SignalReport, make_model
 from bayesteach.session import Session, SignalEvent
 
 __all__ = [
@@ -60,6 +61,9 @@ _BALL_COLORS = (
     "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf",
 )
 _VARIABLE_NAMES = {"mov": "Mov", "wrt": "WRT"}  # as the paper writes them
+_MAX_LINES = 8              # a variable with more values is drawn as a heat map (Fig. 6)
+_VALUE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+                 "#e377c2", "#7f7f7f")
 _REWARD_COLOR = "#f2b705"   # the reward squares (amber: none of the ball colours)
 _REJECT_COLOR = "black"
 
@@ -450,79 +454,119 @@ def distance_figure(session: Session, execution: Session | None = None) -> Figur
 # ---------------------------------------------------------------------------------------------
 
 
-def _check_report(signals: Sequence[SignalReport], n_balls: int) -> None:
-    """``n_balls`` must be what the report's marginals range over."""
-    if isinstance(n_balls, bool) or not isinstance(n_balls, int) or n_balls < 1:
-        raise ValueError(f"n_balls must be a positive integer, got {n_balls!r}")
-    want = {"mov": set(range(n_balls + 1)), "wrt": set(range(1, n_balls + 1))}
+def _check_report(signals: Sequence[SignalReport], n_balls: int,
+                  want: dict[str, set[int]]) -> None:
+    """``n_balls`` (the model built for it, ``want``) must be what the marginals range over."""
     for rep in signals:
         if not rep.accepted:
             continue
         for name, values in want.items():
             got = set((rep.marginals or {}).get(name, {}))
             if got != values:
+                shown = (f"{sorted(values)}" if len(values) <= 8
+                         else f"{len(values)} values {min(values)}..{max(values)}")
                 raise ValueError(
                     f"n_balls={n_balls} does not match the report: signal {rep.signal} has "
-                    f"P({name.upper()} = k) for k in {sorted(got)}, expected {sorted(values)}"
+                    f"P({name.upper()} = k) for k in "
+                    f"{sorted(got) if len(got) <= 8 else f'{len(got)} values'}, "
+                    f"expected {shown}"
                 )
 
 
+def _variable_label(name: str) -> str:
+    """The paper's names for its variables (Mov, WRT); other variables as the model names them."""
+    return _VARIABLE_NAMES.get(name, name)
+
+
+def _mark_rejected(ax: Axes, rejected: Sequence[int]) -> Line2D | None:
+    if not rejected:
+        return None
+    (mark,) = ax.plot(rejected, [0.0] * len(rejected), transform=ax.get_xaxis_transform(),
+                      ls="none", marker="x", ms=9, mew=2.2, color=_REJECT_COLOR,
+                      clip_on=False, zorder=6, gid="rejected",
+                      label="rejected signal (skipped)")
+    for s in rejected:
+        ax.axvline(s, color="0.75", ls=":", lw=1.0, zorder=0)
+    return mark
+
+
 def _convergence_row(ax_p: Axes, ax_h: Axes, signals: Sequence[SignalReport], name: str,
-                     values: Sequence[int], max_bits: float) -> list[Line2D]:
+                     values: Sequence[int], max_bits: float, model: Any) -> list[Any]:
     """One row of Fig. 6: ``P(name = k)`` per signal (left), its entropy (right).
 
-    Returns the row's legend handles.
+    A variable with up to :data:`_MAX_LINES` values gets one line per value; one with more
+    (a separation grid) a heat map, value on y, with its colour bar. Returns the row's legend
+    handles.
     """
-    label = _VARIABLE_NAMES[name]
+    label = _variable_label(name)
     accepted = [r for r in signals if r.accepted]
     rejected = [r.signal for r in signals if not r.accepted]
     x = [r.signal for r in accepted]
-    for k in values:
-        p = [r.marginals[name][k] for r in accepted]
-        who = "0 (the robot itself)" if k == 0 else f"{k} (ball {k})"
-        ax_p.plot(x, p, color=ball_color(k), marker="o", ms=5, lw=1.6,
-                  label=f"{label} = {who}", gid=f"{name}={k}")
-    h = [r.entropy_bits[name] for r in accepted]
-    ax_h.plot(x, h, color="black", marker="o", ms=5, lw=1.6, label=f"H({label})",
-              gid=f"H({name})")
-    ax_h.axhline(max_bits, color="0.4", ls="--", lw=1.2, gid="max entropy",
-                 label=f"maximum: log\u2082({len(values)}) = {max_bits:.2f} bits")
+    n = max((r.signal for r in signals), default=1)
+    handles: list[Any] = []
+    if len(values) <= _MAX_LINES:
+        for k in values:
+            p = [r.marginals[name][k] for r in accepted]
+            color = ball_color(k) if name in ("mov", "wrt") else \
+                _VALUE_COLORS[list(values).index(k) % len(_VALUE_COLORS)]
+            (line,) = ax_p.plot(x, p, color=color, marker="o", ms=5, lw=1.6,
+                                label=f"{label} = {k} ({model.value_label(name, k)})",
+                                gid=f"{name}={k}")
+            handles.append(line)
+        ax_p.set_ylim(-0.03, 1.03)
+        ax_p.set_ylabel(f"P({label} = k)")
+        ax_p.set_title(f"P({label} = k) after each signal")
+    else:
+        vals = np.asarray(values, dtype=float)
+        step = float(np.min(np.diff(vals)))
+        grid = np.full((vals.size, n), np.nan)
+        for r in accepted:
+            grid[:, r.signal - 1] = [r.marginals[name][k] for k in values]
+        from matplotlib.colors import LogNorm
 
-    ax_p.set_ylim(-0.03, 1.03)
-    ax_p.set_ylabel(f"P({label} = k)")
-    ax_p.set_title(f"P({label} = k) after each signal")
+        im = ax_p.imshow(grid, origin="lower", aspect="auto", cmap="magma",
+                         norm=LogNorm(vmin=1e-3, vmax=1.0, clip=True), interpolation="nearest",
+                         extent=(0.5, n + 0.5, vals[0] - step / 2, vals[-1] + step / 2))
+        im.set_gid(name)
+        cb = ax_p.get_figure().colorbar(im, ax=ax_p, pad=0.01, fraction=0.05)
+        cb.set_label(f"P({label}), log scale")
+        unit = model.value_label(name, int(values[0])).split()[-1]
+        ax_p.set_ylabel(f"{label} ({unit})" if unit != str(values[0]) else label)
+        ax_p.set_title(f"P({label}) after each signal")
+    h = [r.entropy_bits[name] for r in accepted]
+    (hline,) = ax_h.plot(x, h, color="black", marker="o", ms=5, lw=1.6, label=f"H({label})",
+                         gid=f"H({name})")
+    top = ax_h.axhline(max_bits, color="0.4", ls="--", lw=1.2, gid="max entropy",
+                       label=f"maximum: log\u2082({len(values)}) = {max_bits:.2f} bits")
+    handles += [hline, top]
     ax_h.set_ylim(0.0, max(max_bits, 1e-9) * 1.12)
     ax_h.set_ylabel(f"entropy of {label} (bits)")
     ax_h.set_title(f"Entropy of {label} after each signal")
-    n = max((r.signal for r in signals), default=1)
     for ax in (ax_p, ax_h):
         ax.set_xlim(0.5, n + 0.5)
         ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
         ax.set_xlabel("reinforcement signal")
-        ax.grid(True, color="0.92", lw=0.6)
-        if rejected:
-            (mark,) = ax.plot(rejected, [0.0] * len(rejected),
-                              transform=ax.get_xaxis_transform(), ls="none", marker="x",
-                              ms=9, mew=2.2, color=_REJECT_COLOR, clip_on=False, zorder=6,
-                              gid="rejected", label="rejected signal (skipped)")
-            for s in rejected:
-                ax.axvline(s, color="0.75", ls=":", lw=1.0, zorder=0)
+        if not ax.images:  # no grid over a heat map
+            ax.grid(True, color="0.92", lw=0.6)
+        mark = _mark_rejected(ax, rejected)
         if not accepted:
             ax.text(0.5, 0.5, "no accepted signal", transform=ax.transAxes, ha="center",
                     va="center", color="0.4")
-    handles = ax_p.get_lines()[: len(values)] + ax_h.get_lines()[:2]
-    if rejected:
+    if mark is not None:
         handles.append(mark)
     return handles
 
 
-def convergence_figure(report: InferenceReport, *, n_balls: int) -> Figure:
-    """Fig. 6: convergence of ``Mov`` (top row) and ``WRT`` (bottom row).
+def convergence_figure(report: InferenceReport, *, n_balls: int, model: Any = None) -> Figure:
+    """Fig. 6: convergence of the model's task variables, one row each.
 
-    Left column: ``P(Mov = k)`` for ``k = 0..B`` (0: the robot moves itself) and
-    ``P(WRT = l)`` for ``l = 1..B``, one line with markers per value, after each signal.
-    Right column: their entropies (``SignalReport.entropy_bits``) with the maximum, the
-    entropy of the uniform distribution, dashed: ``log2(B + 1)`` for ``Mov`` and
+    For the paper's model the rows are ``Mov`` and ``WRT``; for ``progress`` also the
+    target separation. Left column: ``P(Mov = k)`` for ``k = 0..B`` (0: the robot moves
+    itself), ``P(WRT = l)`` for ``l = 1..B``, one line with markers per value (labelled by
+    ``model.value_label``) after each signal; a variable with many values (the separation
+    grid) is a heat map instead. Right column: their entropies
+    (``SignalReport.entropy_bits``) with the maximum, the entropy of the uniform
+    distribution (``Posterior.max_entropy``), dashed: ``log2(B + 1)`` for ``Mov`` and
     ``log2(B)`` for ``WRT`` (model.md, "Reported quantities"). Signals the model rejected
     (inconsistent evidence) are marked by an ``x`` on the time axis and a dotted line, and
     are left out of the curves.
@@ -533,34 +577,45 @@ def convergence_figure(report: InferenceReport, *, n_balls: int) -> Figure:
         From :func:`bayesteach.replay.infer_session`.
     n_balls : int
         B, the number of balls of the session.
+    model : optional
+        The model (a :class:`~bayesteach.models.base.Readout`); by default
+        ``make_model(report.model, n_balls)``.
 
     Returns
     -------
     Figure
-        Axes in order top-left, top-right, bottom-left, bottom-right. Curves carry gids
+        Axes in row order, probabilities then entropy (then colour bars). Curves carry gids
         ``"mov=k"``, ``"H(mov)"``, ``"wrt=l"``, ``"H(wrt)"``, ``"max entropy"``,
-        ``"rejected"``.
+        ``"rejected"``; a heat map carries the variable's name.
 
     Raises
     ------
     ValueError
         If ``n_balls`` is not what the report's marginals range over.
     """
-    _check_report(report.signals, n_balls)
-    fig = _new_figure(_SIZE_CONVERGENCE)
-    (ax_mp, ax_mh), (ax_wp, ax_wh) = fig.subplots(2, 2)
-    mov = _convergence_row(ax_mp, ax_mh, report.signals, "mov", range(n_balls + 1),
-                           math.log2(n_balls + 1))
-    wrt = _convergence_row(ax_wp, ax_wh, report.signals, "wrt", range(1, n_balls + 1),
-                           math.log2(n_balls))
-    # one legend per row, outside the panels: curves of a converging posterior fill them
-    fig.legend(handles=mov, loc="outside right upper", fontsize=9, frameon=False)
-    fig.legend(handles=wrt, loc="outside right lower", fontsize=9, frameon=False)
+    if isinstance(n_balls, bool) or not isinstance(n_balls, int) or n_balls < 1:
+        raise ValueError(f"n_balls must be a positive integer, got {n_balls!r}")
+    if model is None:
+        model = make_model(report.model, n_balls)
+    names = tuple(getattr(model, "task_names", None) or model.static_names)
+    values = {n: [int(v) for v in np.unique(model.static_values[:, model.static_names.index(n)])]
+              for n in names}
+    _check_report(report.signals, n_balls, {n: set(v) for n, v in values.items()})
+    fig = _new_figure((_SIZE_CONVERGENCE[0], _SIZE_CONVERGENCE[1] / 2 * len(names)))
+    rows = fig.subplots(len(names), 2, squeeze=False)
+    for (ax_p, ax_h), name in zip(rows, names, strict=True):
+        handles = _convergence_row(ax_p, ax_h, report.signals, name, values[name],
+                                   report.posterior.max_entropy(name), model)
+        # one legend per row, outside the panels: curves of a converging posterior fill them
+        ax_h.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                    fontsize=9, frameon=False, borderaxespad=0.0)
     n_rej = sum(not r.accepted for r in report.signals)
     extra = f", {n_rej} rejected" if n_rej else ""
     n = len(report.signals)
-    fig.suptitle(f"Convergence of Mov and WRT ({n} signal{'s' if n != 1 else ''}{extra}; "
-                 f"learned: Mov = {report.learned.mov}, WRT = {report.learned.wrt})")
+    labels = [_variable_label(v) for v in names]
+    what = labels[0] if len(labels) == 1 else f"{', '.join(labels[:-1])} and {labels[-1]}"
+    fig.suptitle(f"Convergence of {what} ({n} signal{'s' if n != 1 else ''}{extra}; "
+                 f"learned: {model.describe(report.learned)})")
     return fig
 
 
@@ -576,6 +631,7 @@ def save_figures(
     execution: Session | None = None,
     *,
     dpi: int = 120,
+    history: Any = None,
 ) -> dict[str, Path]:
     """Write the figures of a teaching session (and its execution run) as PNG files.
 
@@ -592,20 +648,38 @@ def save_figures(
         panel of ``distances.png``.
     dpi : int
         Pixels per inch.
+    history : BeliefHistory, optional
+        ``belief_history(session, report.model, report.engine)``, computed when needed and
+        not given.
 
     Returns
     -------
     dict of str to Path
-        ``"trajectory"``, ``"distances"``, ``"convergence"`` and, with ``execution``,
-        ``"execution"``, each the path of its PNG.
+        ``"trajectory"``, ``"distances"``, ``"convergence"``, ``"types"`` (how each press
+        was read), for a model with a ``separation`` task variable ``"separation"``, and,
+        with ``execution``, ``"execution"``, each the path of its PNG.
     """
+    from bayesteach.viz.belief import (
+        belief_history,
+        press_types_figure,
+        separation_figure,
+        session_truth,
+    )
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    n_balls = session.header.n_balls
+    model = history.model if history is not None else make_model(report.model, n_balls)
     figures = {
         "trajectory": trajectory_figure(session),
         "distances": distance_figure(session, execution),
-        "convergence": convergence_figure(report, n_balls=session.header.n_balls),
+        "convergence": convergence_figure(report, n_balls=n_balls, model=model),
+        "types": press_types_figure(report, type_names=model.type_names),
     }
+    if "separation" in (getattr(model, "task_names", None) or model.static_names):
+        if history is None:
+            history = belief_history(session, report.model, report.engine)
+        figures["separation"] = separation_figure(history, truth=session_truth(session))
     if execution is not None:
         figures["execution"] = execution_figure(execution, report.learned)
     paths = {}
