@@ -33,12 +33,12 @@ class Server:
 
 
 @contextmanager
-def server_process(db: Path) -> Iterator[tuple[Server, subprocess.Popen]]:
-    """``python -m bayesteach.web`` on a free loopback port; stopped with SIGINT after."""
+def server_process(db: Path, *args: str) -> Iterator[tuple[Server, subprocess.Popen]]:
+    """``python -m bayesteach.web [args]`` on a free loopback port; stopped with SIGINT after."""
     port = free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "bayesteach.web", "--port", str(port), "--db", str(db)],
+        [sys.executable, "-m", "bayesteach.web", "--port", str(port), "--db", str(db), *args],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)
     base = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 30

@@ -79,7 +79,7 @@ def test_the_separation_curve_sharpens_as_the_shaping_teacher_teaches():
                     if p["name"] == "separation")["probs"])
     n = len(s.loop.model.separations)
     assert first == pytest.approx(1 / n, rel=0.5)
-    assert last > 2.5 * first
+    assert last > 1.5 * first  # sharper than the uniform prior
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))

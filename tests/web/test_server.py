@@ -22,6 +22,10 @@ log = logging.getLogger(__name__)
 N_CLIENTS = 20
 MEASURE_S = 4.0
 MIN_FPS = 15.0
+N_PROGRESS = 4
+#: with progress, each of these tabs pressing once a second costs ~0.08 s of CPU per tab-second
+#: (a press 20-60 ms: inference, the info selector's re-plan); measured 11-13 frames/s with 5
+MIN_FPS_PROGRESS = 10.0
 
 
 async def _client(url: str, window: list[float]) -> dict:
@@ -83,6 +87,20 @@ def test_twenty_tabs_keep_their_frame_rate(server):
                              if r["meta"].get("seed") in range(N_CLIENTS) and r["ended"]
                              and r["meta"]["teacher"] == "person"] or None)
     assert len(rows) >= N_CLIENTS
+
+
+def test_tabs_keep_their_frame_rate_with_the_progress_model(tmp_path):
+    """A press costs 20-60 ms with progress and its info selector: it runs off the event
+    loop, so the other tabs' frames keep coming."""
+    with server_process(tmp_path / "sessions.db", "--model", "progress") as (srv, _):
+        results = run_async(_many(srv.ws_url, N_PROGRESS))
+    rates = sorted(r["fps"] for r in results)
+    log.warning("progress: frames/s per client with %d clients over %.0f s: min %.1f, "
+                "median %.1f", N_PROGRESS, MEASURE_S, rates[0], rates[len(rates) // 2])
+    assert rates[0] >= MIN_FPS_PROGRESS, results
+    for r in results:
+        assert r["signals"] >= MEASURE_S - 1
+        assert r["sim_s"] == pytest.approx(MEASURE_S, abs=0.6)
 
 
 async def _bad_messages(ws_url: str) -> list[dict]:

@@ -27,7 +27,9 @@ The application's only shared mutable state is its :class:`SessionRegistry`.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import contextlib
+import functools
 import itertools
 import json
 import logging
@@ -54,6 +56,9 @@ log = logging.getLogger(__name__)
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 """The page's files (package data)."""
+
+SIM_THREADS = 1
+"""Threads that run the tabs' simulation work (steps, presses, belief panels)."""
 
 _PAGE_HEADERS = {
     "Content-Security-Policy": "default-src 'self'; img-src 'self' data:; "
@@ -101,11 +106,18 @@ class SessionRegistry:
 class _Connection:
     """One WebSocket: its :class:`LiveSession`, its clock and its reader."""
 
-    def __init__(self, ws: WebSocket) -> None:
+    def __init__(self, ws: WebSocket, work: Any = None) -> None:
         self.ws = ws
+        self._work = work
         self.live: LiveSession | None = None
         self.lock = asyncio.Lock()
         self._finishing: asyncio.Future[Any] | None = None
+
+    async def run(self, fn: Any, *args: Any) -> Any:
+        """``fn(*args)`` in the application's simulation thread (or a worker thread)."""
+        if self._work is None:
+            return await asyncio.to_thread(fn, *args)
+        return await asyncio.get_running_loop().run_in_executor(self._work, fn, *args)
 
     async def send(self, msg: dict[str, Any]) -> None:
         await self.ws.send_text(json.dumps(msg, separators=(",", ":"), allow_nan=False))
@@ -151,8 +163,7 @@ class _Connection:
                 next_at = now()  # fell behind: carry on from now, do not burst
             async with self.lock:
                 t = now()
-                signals, done, frame = await asyncio.to_thread(tick, t - last,
-                                                               t - last_frame)
+                signals, done, frame = await self.run(tick, t - last, t - last_frame)
                 last = t
                 for msg in signals:
                     await self.send(msg)
@@ -178,7 +189,7 @@ class _Connection:
                     if isinstance(request, Finish):
                         await self.finish()
                     else:
-                        for msg in await asyncio.to_thread(live.handle, request):
+                        for msg in await self.run(live.handle, request):
                             await self.send(msg)
             except ProtocolError as exc:
                 async with self.lock:
@@ -244,11 +255,16 @@ def create_app(db: str | Path | None = None, *, speed: float = 1.0,
         app.state.store, app.state.writer = st, writer
         app.state.registry = SessionRegistry(max_sessions)
         app.state.speed = float(speed)
+        # every tab's simulation work in SIM_THREADS threads: fewer threads contending for
+        # the GIL with the event loop keep the frames regular
+        app.state.work = concurrent.futures.ThreadPoolExecutor(
+            SIM_THREADS, thread_name_prefix="bayesteach-sim")
         log.info("bayesteach web: store %s", st.path)
         try:
             yield
         finally:
             app.state.registry.close_all()
+            app.state.work.shutdown(wait=False, cancel_futures=True)
             await asyncio.to_thread(writer.close)
             if own:
                 st.close()
@@ -273,7 +289,7 @@ def create_app(db: str | Path | None = None, *, speed: float = 1.0,
             return
         await ws.accept()
         registry: SessionRegistry = ws.app.state.registry
-        conn = _Connection(ws)
+        conn = _Connection(ws, ws.app.state.work)
         number = registry.add(conn)
         if number is None:
             await conn.send({"type": "error", "field": None, "request": None,
@@ -283,10 +299,10 @@ def create_app(db: str | Path | None = None, *, speed: float = 1.0,
             return
         tasks: list[asyncio.Task[None]] = []
         try:
-            conn.live = await asyncio.to_thread(
+            conn.live = await conn.run(functools.partial(
                 LiveSession, ws.app.state.writer, seed=seed, layout=layout,
-                speed=ws.app.state.speed, number=number, **options)
-            await conn.send(await asyncio.to_thread(conn.live.hello))
+                speed=ws.app.state.speed, number=number, **options))
+            await conn.send(await conn.run(conn.live.hello))
             tasks = [asyncio.create_task(conn.clock(), name=f"bayesteach-clock-{number}"),
                      asyncio.create_task(conn.read(), name=f"bayesteach-reader-{number}")]
             done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)

@@ -804,8 +804,10 @@
     ctx.beginPath(); ctx.moveTo(box.x, Y(maxBits)); ctx.lineTo(box.x + box.w, Y(maxBits)); ctx.stroke();
     ctx.restore();
     ctx.fillStyle = "#666";
-    ctx.textAlign = "right"; ctx.textBaseline = "bottom";
-    ctx.fillText(`max ${maxBits.toFixed(2)} bits`, box.x + box.w - 2 * dpr, Y(maxBits) - 2 * dpr);
+    // above the dashed line, or below it when the line is at the top of the chart
+    const below = Y(maxBits) - box.y < 14 * dpr;
+    ctx.textAlign = "right"; ctx.textBaseline = below ? "top" : "bottom";
+    ctx.fillText(`max ${maxBits.toFixed(2)} bits`, box.x + box.w - 2 * dpr, Y(maxBits) + (below ? 3 : -2) * dpr);
     // rejected rewards: a grey tick on the axis
     v.reports.forEach((r) => {
       if (r.accepted) return;
