@@ -1,8 +1,16 @@
-"""Figures of teaching sessions and their inference (the paper's Figs. 3-6), via matplotlib.
+"""Figures of teaching sessions and their inference (the paper's Figs. 3-6, and for any
+model its task variables, target separation and press types), via matplotlib.
 
 Needs the optional ``sim`` dependency (matplotlib). See :mod:`bayesteach.viz.figures`.
 """
 
+from bayesteach.viz.belief import (
+    BeliefHistory,
+    belief_history,
+    comparison_figure,
+    press_types_figure,
+    separation_figure,
+)
 from bayesteach.viz.figures import (
     ROBOT_COLOR,
     ball_color,
@@ -14,7 +22,12 @@ from bayesteach.viz.figures import (
 )
 
 __all__ = [
+    "BeliefHistory",
     "ROBOT_COLOR",
+    "belief_history",
+    "comparison_figure",
+    "press_types_figure",
+    "separation_figure",
     "ball_color",
     "convergence_figure",
     "distance_figure",
