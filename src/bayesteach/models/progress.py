@@ -503,7 +503,8 @@ class Progress:
         """The task most probably right to within ``confident_within_mm`` (section 5).
 
         The Bayes choice for "Mov, WRT right and the separation within w = 50 mm": the pair
-        and separation d maximising ``P(pair, |sep - d| <= w)``. ``probability`` is P(pair).
+        and grid separation d maximising ``P(pair, |sep - d| <= w)``; the distance reported
+        is the posterior mean inside that window. ``probability`` is P(pair).
         """
         p = self.params
         pt = self.task_probs(posterior).reshape(self.n_pairs, -1)
@@ -521,7 +522,11 @@ class Progress:
         confident = (pair_p[best] >= p.confident_odds * runner
                      and near >= p.confident_mass)
         mov, wrt = (int(v) for v in self.pairs[best])
-        return LearnedTask(mov=mov, wrt=wrt, distance_mm=float(self.separations[j]),
+        # the estimate inside the chosen window: its posterior mean (finer than the grid)
+        w = pt[best, lo[j]:hi[j]]
+        d = float(w @ self.separations[lo[j]:hi[j]] / w.sum()) if w.sum() > 0 else \
+            float(self.separations[j])
+        return LearnedTask(mov=mov, wrt=wrt, distance_mm=d,
                            probability=float(pair_p[best]), confident=bool(confident))
 
     def separation_curve(self, posterior: Posterior, mov: int | None = None,

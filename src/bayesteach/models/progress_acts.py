@@ -26,7 +26,13 @@ __all__ = ["Behaviour", "Kinematics", "behaviours"]
 class Kinematics:
     """How the forecast moves the robot (about what the controller achieves on average)."""
 
-    speed_mm_s: float = 200.0
+    speed_mm_s: float = 250.0       # top speed, as the controller drives (captures)
+    #: carrying or placing toward a separation: slow enough for a person to react at the
+    #: right moment (a 0.5 s reaction is 75 mm at this speed, 150 mm at full speed)
+    place_speed_mm_s: float = 150.0
+    #: small steps (a slow sweep of the separation)
+    sweep_speed_mm_s: float = 80.0
+    sweep_step_mm: float = 60.0
     turn_rad_s: float = 2.0
     ring_mm: float = 150.0          # robot centre to a held ball's centre
     frame_s: float = 0.4            # forecast step
@@ -46,11 +52,13 @@ class Behaviour:
     exploit: bool = False             # acting out the most probable task
     wait_s: float = 1.5               # hold this long after the goals, for a late press
     horizon_s: float | None = None    # re-plan after this long (the forecast's end)
+    speed_mm_s: float | None = None   # drive no faster (None: top speed)
     tasks: np.ndarray | None = None   # the tasks worth forecasting (None: all)
 
 
 def _poses(start: np.ndarray, target_xy: np.ndarray, face_xy: np.ndarray | None,
-           k: Kinematics, reverse: bool = False) -> list[np.ndarray]:
+           k: Kinematics, reverse: bool = False, speed: float | None = None
+           ) -> list[np.ndarray]:
     """Robot poses every frame: turn toward the motion (or ``face_xy``), then drive."""
     x, y, h = (float(v) for v in start)
     tx, ty = float(target_xy[0]), float(target_xy[1])
@@ -67,7 +75,7 @@ def _poses(start: np.ndarray, target_xy: np.ndarray, face_xy: np.ndarray | None,
     for i in range(1, n_turn + 1):
         out.append(np.array([x, y, h + turn * i / n_turn]))
     h = h + turn
-    n_go = int(math.ceil(dist / (k.speed_mm_s * k.frame_s)))
+    n_go = int(math.ceil(dist / ((speed or k.speed_mm_s) * k.frame_s)))
     for i in range(1, n_go + 1):
         f = i / n_go
         out.append(np.array([x + (tx - x) * f, y + (ty - y) * f, h]))
@@ -91,15 +99,22 @@ def _forecast(snap: Snapshot, t0: float, poses: list[np.ndarray], held: int,
 
 
 def _behaviour(goals: tuple[Goal, ...], label: str, frames: list, k: Kinematics,
-               exploit: bool = False) -> Behaviour:
+               exploit: bool = False, speed: float | None = None) -> Behaviour:
     # a forecast cut at max_frames: re-plan when it ends, the rest was not scored
     horizon = len(frames) * k.frame_s if len(frames) >= k.max_frames else None
     return Behaviour(goals=goals, label=label, frames=frames,
                      duration_s=len(frames) * k.frame_s + 1.5, exploit=exploit,
-                     horizon_s=horizon)
+                     horizon_s=horizon, speed_mm_s=speed)
+
+
+def _place_speed(now: float, target: float, k: Kinematics) -> float:
+    """Slow sweeps for small steps, a moderate speed for other moves toward a separation."""
+    return k.sweep_speed_mm_s if abs(target - now) <= k.sweep_step_mm + 1.0 else \
+        k.place_speed_mm_s
 
 
 def face(snap: Snapshot, t0: float, ball: int, k: Kinematics) -> Behaviour:
+    # turning in place; a held ball swings round with the ring (_forecast)
     poses = _poses(snap.robot, snap.robot[:2], snap.balls[ball - 1], k)
     return _behaviour((Face(ball),), f"face ball {ball}", _forecast(snap, t0, poses,
                                                                      snap.held, k), k)
@@ -127,9 +142,10 @@ def carry(snap: Snapshot, t0: float, wrt: int, sep: float, k: Kinematics,
     goal_ball = w + d / n * sep
     # robot behind the ball, facing WRT (it backs away when the ball must go farther)
     robot_goal = goal_ball + d / n * k.ring_mm
-    poses = _poses(snap.robot, robot_goal, w, k)
+    speed = _place_speed(n, sep, k)
+    poses = _poses(snap.robot, robot_goal, w, k, speed=speed)
     return _behaviour((Carry(wrt, sep),), f"carry ball {h} to {sep:.0f} mm from ball {wrt}",
-                      _forecast(snap, t0, poses, h, k), k, exploit)
+                      _forecast(snap, t0, poses, h, k), k, exploit, speed)
 
 
 def approach(snap: Snapshot, t0: float, ball: int, dist: float, k: Kinematics,
@@ -138,9 +154,10 @@ def approach(snap: Snapshot, t0: float, ball: int, dist: float, k: Kinematics,
     d = snap.robot[:2] - b
     n = max(float(np.hypot(*d)), 1e-9)
     dist = max(dist, k.min_approach_mm)
-    poses = _poses(snap.robot, b + d / n * dist, b, k)
+    speed = _place_speed(n, dist, k)
+    poses = _poses(snap.robot, b + d / n * dist, b, k, speed=speed)
     return _behaviour((Approach(ball, dist),), f"go to {dist:.0f} mm from ball {ball}",
-                      _forecast(snap, t0, poses, snap.held, k), k, exploit)
+                      _forecast(snap, t0, poses, snap.held, k), k, exploit, speed)
 
 
 def release(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
@@ -180,7 +197,8 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
         c = np.cumsum(p)
         qs = [float(values[min(np.searchsorted(c, q), values.size - 1)])
               for q in (0.2, 0.5, 0.8)]
-        return sorted({round(x, 0) for x in [*qs, now - 150.0, now + 150.0]
+        steps = [now - 150.0, now + 150.0, now - k.sweep_step_mm, now + k.sweep_step_mm]
+        return sorted({round(x, 0) for x in [*qs, *steps]
                        if x >= seps[0] - 1e-9 and abs(x - now) > 30.0})
 
     # the most probable task's next step (exploit), toward the median separation given the
@@ -211,6 +229,9 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
         for j in range(1, b + 1):
             if j == held or not worth(held, j):
                 continue
+            bearing = math.atan2(*(snap.balls[j - 1] - snap.robot[:2])[::-1])
+            if abs(float(wrap_angle(bearing - snap.robot[2]))) > math.radians(30):
+                out.append(face(snap, t0, j, k))   # with the ball: which one is WRT?
             now = float(np.hypot(*(snap.balls[held - 1] - snap.balls[j - 1])))
             for s in sep_probes(held, j, now):
                 out.append(carry(snap, t0, j, s, k))

@@ -43,6 +43,7 @@ class Plan:
     prediction: Prediction | None = None  # sample: the sampled next signal aimed for
     showing: bool = False        # acting out a task the model is confident of
     horizon_s: float | None = None  # re-plan after this long even if the goals run on
+    speed_limit: float | None = None  # drive no faster (mm/s); None: the robot's top speed
 
 
 class Selector(Protocol):
@@ -147,7 +148,8 @@ class InfoSelector:
             show = next((b for b in options if b.exploit), None)
             if show is not None:
                 return Plan(goals=show.goals, label=f"showing: {show.label}",
-                            wait_s=max(show.wait_s, 4.0), showing=True)
+                            wait_s=max(show.wait_s, 4.0), showing=True,
+                            speed_limit=show.speed_mm_s)
         w = posterior.static_probs()
         task = model.task_index
         scores = []
@@ -160,7 +162,7 @@ class InfoSelector:
         pick = options[int(best[0]) if best.size == 1 else int(rng.choice(best))]
         self.last_scores = [(b.label, float(x)) for b, x in zip(options, scores_a, strict=True)]
         return Plan(goals=pick.goals, label=pick.label, wait_s=pick.wait_s,
-                    horizon_s=pick.horizon_s)
+                    horizon_s=pick.horizon_s, speed_limit=pick.speed_mm_s)
 
 
 #: action selectors by name: ``SELECTORS["info"]()``

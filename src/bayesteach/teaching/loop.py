@@ -12,6 +12,7 @@ After teaching, :meth:`~TeachingLoop.execute` performs the learned task (paper F
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable
@@ -26,7 +27,15 @@ from ..models import MODELS, LearnedTask
 from ..replay import SignalReport, make_engine, make_model, signal_report
 from ..session import EndEvent, Event, Header, Session, SignalEvent, StateEvent
 from ..snapshot import Snapshot
-from ..world.controller import Approach, Capture, Carry, GoalStatus, execute, plan
+from ..world.controller import (
+    DEFAULT_TUNING,
+    Approach,
+    Capture,
+    Carry,
+    GoalStatus,
+    execute,
+    plan,
+)
 from ..world.physics import (
     STOP,
     WorldParams,
@@ -89,10 +98,13 @@ class GoalFollower:
         self.start((), 0.0)
 
     def start(self, goals: tuple, t: float, wait_s: float | None = None,
-              horizon_s: float | None = None) -> None:
+              horizon_s: float | None = None, speed_limit: float | None = None) -> None:
         """Follow ``goals`` from time ``t``; re-plan ``wait_s`` after the last (default:
-        ``params.replan_wait_s``), or ``horizon_s`` after ``t`` whatever the goals."""
+        ``params.replan_wait_s``), or ``horizon_s`` after ``t`` whatever the goals; drive no
+        faster than ``speed_limit`` mm/s (None: the robot's top speed)."""
         self.goals, self.index = tuple(goals), 0
+        self.tuning = DEFAULT_TUNING if speed_limit is None else \
+            dataclasses.replace(DEFAULT_TUNING, speed_limit=speed_limit)
         self.goal_since = self.waiting_since = self.started = t
         self.wait_s = self.params.replan_wait_s if wait_s is None else wait_s
         self.horizon_s = math.inf if horizon_s is None else horizon_s
@@ -103,7 +115,7 @@ class GoalFollower:
         action, replan = STOP, False
         if self.index < len(self.goals):
             seen = observe(world, wp, self.camera_rng) if self.camera_rng is not None else world
-            status, action = plan(seen, self.goals[self.index], wp)
+            status, action = plan(seen, self.goals[self.index], wp, self.tuning)
             if status is GoalStatus.REACHED:
                 self.index += 1
                 self.goal_since = t
@@ -274,7 +286,8 @@ class TeachingLoop:
     def _replan(self) -> None:
         self.plan = self.selector.select(self.engine.posterior(), self.model,
                                          self.engine.context, self.snapshot(), self.rng)
-        self._follow.start(self.plan.goals, self.t, self.plan.wait_s, self.plan.horizon_s)
+        self._follow.start(self.plan.goals, self.t, self.plan.wait_s, self.plan.horizon_s,
+                           self.plan.speed_limit)
         log.debug("t=%.2f plan %s (%s)", self.t, self.plan.goals, self.plan.label)
 
 

@@ -212,6 +212,10 @@ class Tuning:
         How far (mm) beyond the ring a capture approach starts when it must change sides.
     backoff_speed : float
         Speed (mm/s) when moving away from a ball within sweep reach.
+    speed_limit : float
+        Largest driving speed (mm/s) of approaches and carries, below the robot's own
+        ``max_speed`` when the robot should move slowly (a sweep the teacher can follow);
+        ``inf``: no limit beyond the robot's.
     """
 
     face_tolerance: float = math.radians(5.0)
@@ -226,10 +230,13 @@ class Tuning:
     drive_cone: float = math.radians(50.0)
     staging_distance: float = 220.0
     backoff_speed: float = 150.0
+    speed_limit: float = math.inf
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == "speed_limit" and value == math.inf:
+                continue
             if isinstance(value, bool) or not math.isfinite(value) or value <= 0:
                 raise ValueError(f"{f.name} must be a finite number > 0, got {value!r}")
 
@@ -458,7 +465,7 @@ def _turn(err: float, params: WorldParams, tuning: Tuning) -> float:
 
 def _speed(err: float, params: WorldParams, tuning: Tuning) -> float:
     """Signed speed for distance error ``err`` (mm): proportional, capped to stop in time."""
-    mag = min(tuning.distance_gain * abs(err), params.max_speed)
+    mag = min(tuning.distance_gain * abs(err), params.max_speed, tuning.speed_limit)
     if params.max_accel is not None:
         mag = min(mag, math.sqrt(params.max_accel * abs(err)))
     return math.copysign(mag, err)

@@ -1,0 +1,251 @@
+"""The ``progress`` model (docs/progress-model.md): hand-checked factors and its promises."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from bayesteach.inference import ENGINES
+from bayesteach.models import MODELS, Progress, ProgressParams
+from bayesteach.models.progress import CAPTURE, TYPE_NAMES
+from bayesteach.session import SignalEvent, StateEvent
+from bayesteach.snapshot import Snapshot
+from bayesteach.teaching.actions import binary_entropy, press_information
+
+BALLS = np.array([[500.0, 500.0], [100.0, 900.0]])  # ball 2 behind the robot
+
+
+def snap(x: float, y: float, heading: float, held: int = 0, balls=BALLS) -> Snapshot:
+    balls = np.array(balls, dtype=float)
+    if held:
+        balls = balls.copy()
+        balls[held - 1] = [x + 98.0 * math.cos(heading), y + 98.0 * math.sin(heading)]
+    return Snapshot(np.array([x, y, heading]), balls, held)
+
+
+def small_model(**kw) -> Progress:
+    """Two balls, one value of every habit: factors are checkable by hand."""
+    base = dict(n_balls=2, silence=(0.3,), silence_prior=(1.0,), mistakes_per_s=(0.02,),
+                mistakes_prior=(1.0,), style_names=("shaper",),
+                style_weights=((0.6, 0.8, 0.9, 0.95),), style_prior=(1.0,),
+                delay_median_s=(0.5,), delay_prior=(1.0,))
+    base.update(kw)
+    return Progress(ProgressParams(**base))
+
+
+def test_registered_and_grid_shape():
+    model = MODELS["progress"].for_balls(3)
+    assert model.static_values.shape[0] == model.n_tasks * model.n_habits
+    assert model.n_tasks == 9 * model.separations.size
+    assert model.separations[0] == 150.0 and model.separations[1] - model.separations[0] == 25.0
+    assert np.isclose(np.exp(model.log_prior()).sum(), 1.0)
+
+
+def test_params_validation_names_the_parameter():
+    with pytest.raises(ValueError, match="silence_prior"):
+        ProgressParams(silence_prior=(0.5, 0.4, 0.2))
+    with pytest.raises(ValueError, match="n_balls"):
+        ProgressParams(n_balls=1)
+    with pytest.raises(ValueError, match="style_weights"):
+        ProgressParams(style_weights=((0.5, 0.5, 0.5, 0.5),))
+
+
+def test_delay_pdf_integrates_to_the_cdf():
+    model = small_model()
+    p = model.params
+    area, _ = integrate.quad(lambda t: float(model.delay_pdf(np.array(t))[0]), p.delay_min_s,
+                             1.3, points=[0.5])
+    assert area == pytest.approx(float(model.delay_cdf(np.array(1.3))[0]), abs=1e-8)
+    assert float(model.delay_cdf(np.array(p.delay_max_s))[0]) == pytest.approx(1.0)
+    assert float(model.delay_cdf(np.array(0.05))[0]) == 0.0
+
+
+def _engine(model, events):
+    eng = ENGINES["collapsed"](model, events[0].snapshot)
+    for ev in events:
+        (eng.watch if isinstance(ev, StateEvent) else eng.update)(ev)
+    return eng
+
+
+def capture_session(press_at: float | None):
+    """The robot drives onto ball 1 and captures it at t = 1.0; maybe a press after."""
+    heading = 0.0
+    frames = [StateEvent(0.0, snap(340.0, 500.0, heading)),
+              StateEvent(1.0, snap(402.0, 500.0, heading, held=1))]
+    events = list(frames)
+    t = 1.0
+    while t < 6.0:
+        t = round(t + 0.2, 10)
+        events.append(StateEvent(t, snap(402.0, 500.0, heading, held=1)))
+    if press_at is not None:
+        k = next(i for i, e in enumerate(events) if e.t > press_at)
+        events.insert(k, SignalEvent(press_at, "reward", events[k - 1].snapshot))
+    return events
+
+
+def test_a_capture_press_by_hand():
+    """One press 0.5 s after the capture: its rate is c f(0.5) + eps under Mov = 1 tasks."""
+    model = small_model()
+    events = capture_session(1.5)
+    eng = ENGINES["collapsed"](model, events[0].snapshot)
+    for ev in events:
+        if isinstance(ev, SignalEvent):
+            step = model.prepare(eng.context, ev)
+            break
+        eng.watch(ev)
+    mu, w, eps = 0.3, 0.9, 0.02
+    c = -math.log(1 - (1 - mu) * w)
+    f = float(model.delay_pdf(np.array(0.5))[0])
+    mov1 = np.flatnonzero(model.static_values[:, 0] == 1)
+    cap = step.open[mov1, TYPE_NAMES.index("capture")]
+    assert np.allclose(cap, math.log(c * f))
+    assert np.allclose(step.open[:, 0], math.log(eps))           # a mistake, everywhere
+    # the capture reading does not depend on the separation: a capture cannot fix it
+    assert np.ptp(cap) == 0.0
+    mov0 = np.flatnonzero(model.static_values[:, 0] == 0)
+    assert np.all(step.open[mov0, TYPE_NAMES.index("capture")] == -np.inf)
+    # the press's factor: (c f + eps) under Mov = 1, eps under Mov = 2 (ball 2 is behind
+    # the robot, which moves away from it: no occasion at all)
+    total = np.logaddexp.reduce(step.open, axis=1)
+    mov2 = np.flatnonzero(model.static_values[:, 0] == 2)
+    # (tasks whose separation is the one at the capture also see an arrival at the target)
+    sep_now = float(np.hypot(*(events[1].snapshot.balls[0] - BALLS[1])))
+    far = mov1[np.abs(model.sep_t[model.task_of[mov1]] - sep_now) > 60]
+    near = mov1[np.abs(model.sep_t[model.task_of[mov1]] - sep_now) < 30]
+    assert far.size and near.size
+    assert np.allclose(total[far], math.log(c * f + eps))
+    assert np.all(total[near] > math.log(c * f + eps) + 0.1)
+    assert np.allclose(total[mov2], math.log(eps))
+    eng.update(events[[i for i, e in enumerate(events) if isinstance(e, SignalEvent)][0]])
+    p = eng.posterior().marginal("mov")
+    assert p[1] > 0.85 and p[2] < 0.02
+
+
+def test_silence_after_a_capture_costs_exactly_one_minus_the_press_probability():
+    """Watching the full delay window with no press: P(silence) = 1 - (1 - mu) w (+ eps)."""
+    model = small_model()
+    eng = _engine(model, capture_session(None))
+    log_ev_0 = _engine(model, capture_session(None)[:3]).log_evidence
+    post = eng.posterior()
+    mov1 = np.flatnonzero(model.static_values[:, 0] == 1)
+    mov0 = np.flatnonzero(model.static_values[:, 0] == 0)
+    # prior odds 1:1 per task, both see the same mistakes integral; the capture occasion
+    # (and a little progress on the way) separate them
+    lp = post.static_log_probs()
+    ratio = math.exp(lp[mov1].max() - lp[mov0].max())
+    mu, w = 0.3, 0.9
+    assert ratio == pytest.approx(1 - (1 - mu) * w, rel=0.02)
+    assert eng.log_evidence < log_ev_0 + 1e-12
+
+
+def test_double_tap_is_one_press():
+    model = small_model()
+    events = capture_session(1.5)
+    k = [i for i, e in enumerate(events) if isinstance(e, SignalEvent)][0]
+    events.insert(k + 1, SignalEvent(1.7, "reward", events[k].snapshot))
+    eng = ENGINES["collapsed"](model, events[0].snapshot)
+    before = None
+    for ev in events:
+        if isinstance(ev, SignalEvent) and ev.t == 1.7:
+            before = eng.posterior().static_log_probs()
+            eng.update(ev)
+            after = eng.posterior().static_log_probs()
+            assert eng.posterior().type_marginal()["repeat"] == pytest.approx(1.0)
+            assert np.array_equal(before, after)
+        else:
+            (eng.watch if isinstance(ev, StateEvent) else eng.update)(ev)
+    assert before is not None
+
+
+def test_no_press_rules_out_the_true_task():
+    """Presses at random moments, anywhere: every hypothesis keeps positive probability."""
+    rng = np.random.default_rng(4)
+    model = Progress.for_balls(3)
+    balls = np.array([[500.0, 500.0], [1500.0, 700.0], [900.0, 2000.0]])
+    events = [StateEvent(0.0, Snapshot(np.array([1000.0, 1000.0, 0.0]), balls, 0))]
+    t = 0.0
+    for _ in range(150):
+        t = round(t + 0.2, 10)
+        pose = np.array([rng.uniform(200, 2800), rng.uniform(200, 2800), rng.uniform(-3, 3)])
+        s = Snapshot(pose, balls, 0)
+        events.append(StateEvent(t, s))
+        if rng.random() < 0.3:
+            events.append(SignalEvent(t + 0.1, "reward", s))
+    eng = _engine(model, events)
+    lp = eng.posterior().static_log_probs()
+    assert np.all(np.isfinite(lp))
+    assert math.isclose(np.exp(lp).sum(), 1.0, abs_tol=1e-9)
+
+
+def test_repeated_presses_at_one_spot_are_not_the_robot_itself():
+    """Presses with the robot holding ball 1 still at one spot (the finished task, rewarded
+    again and again): Mov = 1 stays at least as probable as Mov = 0 (no lock-in on the robot
+    itself), and the separation of ball 1 from some ball is what is learned.
+    """
+    balls = np.array([[700.0, 2000.0], [2300.0, 1000.0], [1550.0, 2550.0]])
+    held_pose = np.array([1200.0, 1500.0, 0.5])
+    b = balls.copy()
+    b[0] = held_pose[:2] + 98.0 * np.array([math.cos(0.5), math.sin(0.5)])
+    still = Snapshot(held_pose, b, 1)
+    events = [StateEvent(0.0, still)]
+    t = 0.0
+    for i in range(60):
+        t = round(t + 0.2, 10)
+        events.append(StateEvent(t, still))
+        if i % 10 == 5:
+            events.append(SignalEvent(t + 0.05, "reward", still))
+    model = Progress.for_balls(3)
+    post = _engine(model, events).posterior()
+    prog = post.marginal("mov")
+    assert prog[1] >= prog[0]
+    lt = model.learned_task(post)
+    if lt.mov == 1:
+        sep = float(np.hypot(*(b[0] - b[lt.wrt - 1])))
+        assert abs(lt.distance_mm - sep) <= 50
+
+
+def test_learned_task_is_the_best_50mm_window():
+    model = small_model()
+    post = ENGINES["collapsed"](model, snap(300.0, 500.0, 0.0)).posterior()
+    lt = model.learned_task(post)
+    assert not lt.confident and 0 < lt.probability < 1
+    # a flat belief: some full window of five grid values, its mean a grid value
+    seps = model.separations
+    assert seps[2] <= lt.distance_mm <= seps[-3]
+    assert (lt.distance_mm - seps[0]) % model.params.sep_step_mm == pytest.approx(0.0)
+
+
+def test_value_labels_and_describe():
+    model = Progress.for_balls(3)
+    assert model.value_label("mov", 0) == "the robot itself"
+    assert model.value_label("separation", 305) == "305 mm"
+    with pytest.raises(KeyError, match="unknown variable"):
+        model.value_label("colour", 1)
+
+
+def test_press_information_golden():
+    w = np.array([0.5, 0.5])
+    task = np.array([0, 1])
+    assert press_information(w, np.array([1.0, 0.0]), task) == pytest.approx(math.log(2))
+    assert press_information(w, np.array([0.3, 0.3]), task) == pytest.approx(0.0, abs=1e-12)
+    # habits inside one task are marginalised: two hypotheses of one task at 0 and 1
+    assert press_information(w, np.array([1.0, 0.0]), np.array([0, 0])) == \
+        pytest.approx(0.0, abs=1e-12)
+    assert binary_entropy(np.array([0.0, 1.0])).tolist() == [0.0, 0.0]
+
+
+def test_capture_occasion_only_for_mov():
+    model = small_model()
+    mem = model.initial_memory(_features(snap(300.0, 500.0, 0.0)))
+    _, occ = model.detect(mem, _features(snap(402.0, 500.0, 0.0, held=1)), 0.2, 0.2)
+    assert np.all(occ[model.mov_t == 1, CAPTURE] == 1.0)
+    assert np.all(occ[model.mov_t != 1, CAPTURE] == 0.0)
+
+
+def _features(s):
+    from bayesteach.models.progress import Features
+
+    return Features.of(s)
