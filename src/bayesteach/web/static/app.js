@@ -1003,10 +1003,12 @@
     ps.forEach((p, i) => { if (p > ps[best]) best = i; });
     ctx.fillStyle = "#1d1f23";
     ctx.font = `600 ${12 * dpr}px system-ui, "DejaVu Sans", sans-serif`;
-    ctx.textAlign = X(xs[best]) > box.x + box.w * 0.7 ? "right" : "left";
+    const label = `most probable ${tickText(pn, xs[best])}: ${(100 * ps[best]).toFixed(1)} %`;
+    const width = ctx.measureText(label).width;  // kept inside the plot, next to the peak
+    const lx = Math.max(box.x + 2 * dpr, Math.min(X(xs[best]) + 6 * dpr, box.x + box.w - width - 2 * dpr));
+    ctx.textAlign = "left";
     ctx.textBaseline = "top";
-    ctx.fillText(`most probable ${tickText(pn, xs[best])}: ${(100 * ps[best]).toFixed(1)} %`,
-      X(xs[best]) + (ctx.textAlign === "right" ? -4 : 4) * dpr, box.y + 2 * dpr);
+    ctx.fillText(label, lx, box.y + 2 * dpr);
     canvas.dataset.peak = String(ps[best]);
     canvas.dataset.peakValue = String(xs[best]);
     canvas.dataset.points = String(xs.length);
