@@ -329,6 +329,31 @@ def test_every_baseline_follows_the_protocol_and_runs_deterministically(name):
     assert len(a["correct_after"]) == a["signals"]
 
 
+@pytest.mark.parametrize("model", ["progress", "woodward2009", None])
+def test_bayes_runs_the_given_model_with_its_default_selector(model):
+    from bayesteach.models import DEFAULT_MODEL
+
+    task = Task(1, 2, 300.0)
+    layout = initial(WP, np.random.default_rng(5))
+    teacher = TEACHERS["shaping"](task, np.random.default_rng(2))
+    res = ALGORITHMS["bayes"].run(teacher, task, 11, world=layout, model=model,
+                                  max_teaching_s=20.0)
+    name = model or DEFAULT_MODEL
+    assert res.algorithm == f"bayes:{name}" and res.model == name and not res.policy
+    rec = res.to_json()
+    assert rec["model"] == name and len(rec["correct_after"]) == rec["signals"]
+    assert rec["success"] == rec["correct"] == (
+        rec["signals"] > 0 and rec["pair_correct"] and rec["distance_error_mm"] is not None
+        and rec["distance_error_mm"] <= 50.0)
+
+
+def test_only_bayes_takes_a_model():
+    task = Task(1, 2, 300.0)
+    teacher = TEACHERS["shaping"](task, np.random.default_rng(2))
+    with pytest.raises(ValueError, match="counting takes no model"):
+        ALGORITHMS["counting"].run(teacher, task, 11, model="progress", max_teaching_s=5.0)
+
+
 def test_runner_steps_like_the_teaching_loop_and_records_presses():
     task = Task(1, 2, 300.0)
     teacher = TEACHERS["shaping"](task, np.random.default_rng(0))
