@@ -10,8 +10,10 @@ differ from the evaluated ones. Two stages:
    (``episodes .. episodes + confirm - 1``), so that the choice does not rest on 20
    episodes' noise.
 
-Settings are ranked by successes (stage 2: over both stages); ties go to the smaller median
-signals to learn, then the shorter median teaching time. The chosen values are the
+Settings are ranked by successes (the evaluation's definition: since issue 10 the learned
+separation must be within 50 mm too; stage 2: over both stages); ties go to the smaller
+median signals to learn, then the shorter median teaching time. The recorded run predates
+issue 10 (its successes are (Mov, WRT) only). The chosen values are the
 dataclasses' defaults; the run's ``--json`` is kept as :data:`TUNING_RECORD`
 (``tuning_record.json`` beside this module), which ``bayesteach evaluate --report`` renders.
 
