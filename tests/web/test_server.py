@@ -83,10 +83,13 @@ def test_twenty_tabs_keep_their_frame_rate(server):
         assert r["sim_s"] == pytest.approx(MEASURE_S, abs=0.5)
     # closed tabs end their sessions, which are stored with every reward
     wait_for(lambda: server.get("/api/status").json()["live_sessions"] == 0)
-    rows = wait_for(lambda: [r for r in server.get("/api/sessions").json()
-                             if r["meta"].get("seed") in range(N_CLIENTS) and r["ended"]
-                             and r["meta"]["teacher"] == "person"] or None)
-    assert len(rows) >= N_CLIENTS
+    def ended() -> list | None:  # every tab's end event is written (one by one)
+        rows = [r for r in server.get("/api/sessions").json()
+                if r["meta"].get("seed") in range(N_CLIENTS) and r["ended"]
+                and r["meta"]["teacher"] == "person"]
+        return rows if len(rows) >= N_CLIENTS else None
+
+    assert len(wait_for(ended)) >= N_CLIENTS
 
 
 def test_tabs_keep_their_frame_rate_with_the_progress_model(tmp_path):
