@@ -143,8 +143,10 @@ def test_infer_matches_infer_session(engine: str) -> None:
     for given in (session, PAPER_SESSION, str(PAPER_SESSION)):
         got = bayesteach.infer(given, model="woodward2009", engine=engine).to_json()
         assert got == expected
-    default = infer_session(session, DEFAULT_MODEL, engine).to_json()
-    assert bayesteach.infer(session, engine=engine).to_json() == default
+    # without a model: the one the session was taught with (the example names none: the
+    # paper's), not the default model
+    assert DEFAULT_MODEL != "woodward2009"
+    assert bayesteach.infer(session, engine=engine).to_json() == expected
 
 
 def test_infer_passes_engine_options() -> None:

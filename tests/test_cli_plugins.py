@@ -114,8 +114,9 @@ def test_simulate_model_by_import_path_is_passed_through(plugin, tmp_path, capsy
 
 
 def test_infer_model_by_import_path(plugin, capsys) -> None:
+    # no --model: the session's own (the example records none: the paper's model)
     assert main(["infer", str(PAPER_SESSION), "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["model"] == DEFAULT_MODEL
+    assert json.loads(capsys.readouterr().out)["model"] == "woodward2009" != DEFAULT_MODEL
     assert main(["infer", str(PAPER_SESSION), "--json", "--model", "woodward2009"]) == 0
     default = json.loads(capsys.readouterr().out)
     assert main(["infer", str(PAPER_SESSION), "--json", "--model",

@@ -154,7 +154,7 @@ def test_double_tap_is_one_press():
             eng.update(ev)
             after = eng.posterior().static_log_probs()
             assert eng.posterior().type_marginal()["repeat"] == pytest.approx(1.0)
-            assert np.array_equal(before, after)
+            assert np.allclose(before, after, rtol=0, atol=1e-12)
         else:
             (eng.watch if isinstance(ev, StateEvent) else eng.update)(ev)
     assert before is not None

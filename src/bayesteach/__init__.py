@@ -72,8 +72,8 @@ def infer(session: Session | str | os.PathLike[str], *, model: str | None = None
     session : Session or path
         A session object, or the path of a session file (session-format.md).
     model : str, optional
-        A registered model name or an import path ``package.module:Name``; default
-        :data:`bayesteach.models.DEFAULT_MODEL`.
+        A registered model name or an import path ``package.module:Name``; default: the
+        model the session was taught with (:func:`bayesteach.replay.recorded_model`).
     engine : str
         A registered engine name or an import path.
     engine_options : dict, optional
@@ -84,13 +84,12 @@ def infer(session: Session | str | os.PathLike[str], *, model: str | None = None
     bayesteach.replay.InferenceReport
         Same as :func:`bayesteach.replay.infer_session`.
     """
-    from .models import DEFAULT_MODEL
-    from .replay import infer_session
+    from .replay import infer_session, recorded_model
     from .session import Session, read_session
 
     if not isinstance(session, Session):
         session = read_session(session)
-    return infer_session(session, DEFAULT_MODEL if model is None else model, engine,
+    return infer_session(session, recorded_model(session) if model is None else model, engine,
                          engine_options=engine_options)
 
 

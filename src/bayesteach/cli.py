@@ -83,11 +83,15 @@ def _check_model(args: argparse.Namespace) -> None:
 
 
 def cmd_infer(args: argparse.Namespace) -> int:
-    from .replay import infer_session
+    from .replay import infer_session, recorded_model
     from .session import read_session
 
-    _check_model(args)
+    if args.model is not None:
+        _check_model(args)
     session = read_session(args.session)
+    if args.model is None:
+        args.model = recorded_model(session)
+        _check_model(args)
     report = infer_session(session, args.model, args.engine,
                            engine_options=_engine_options(args))
     if args.json:
@@ -322,13 +326,16 @@ def _session_lines(session: Any) -> list[str]:
 
 
 # ---- parser ----------------------------------------------------------------------------------
-def _add_model_arg(q: argparse.ArgumentParser) -> None:
+def _add_model_arg(q: argparse.ArgumentParser, *, recorded: bool = False) -> None:
     from .models import DEFAULT_MODEL, MODELS
+    from .replay import LEGACY_MODEL
 
+    default = (f"the model recorded in the session, else {LEGACY_MODEL}" if recorded
+               else DEFAULT_MODEL)
     # no choices=: an import path names a model outside the project
-    q.add_argument("--model", default=DEFAULT_MODEL, metavar="NAME",
+    q.add_argument("--model", default=None if recorded else DEFAULT_MODEL, metavar="NAME",
                    help=f"a registered model ({', '.join(sorted(MODELS))}) or an import path "
-                        f"package.module:Name (default: {DEFAULT_MODEL})")
+                        f"package.module:Name (default: {default})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -346,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Read a session file and print the posterior after "
                                      "every signal, as a table or as JSON (infer-json.md).")
     inf.add_argument("session", help="session file (JSON Lines, session-format.md)")
-    _add_model_arg(inf)
+    _add_model_arg(inf, recorded=True)
     inf.add_argument("--engine", default="collapsed", choices=sorted(ENGINES))
     inf.add_argument("--particles", type=int, default=None, help="particle count (particles)")
     inf.add_argument("--seed", type=int, default=None, help="random seed (particles)")

@@ -15,7 +15,8 @@ from .inference import ENGINES, Engine, InconsistentEvidence, Posterior
 from .models import MODELS, LearnedTask
 from .session import Session, SignalEvent, StateEvent
 
-__all__ = ["SignalReport", "InferenceReport", "make_model", "make_engine", "infer_session",
+__all__ = ["LEGACY_MODEL", "recorded_model",
+           "SignalReport", "InferenceReport", "make_model", "make_engine", "infer_session",
            "signal_report"]
 
 log = logging.getLogger(__name__)
@@ -64,6 +65,18 @@ class InferenceReport:
         }
 
 
+#: the model of session files that record none: they predate the choice of models and were
+#: all taught with the paper's
+LEGACY_MODEL = "woodward2009"
+
+
+def recorded_model(session: Session) -> str:
+    """The model a session was taught with (its header's ``meta["model"]``), else
+    :data:`LEGACY_MODEL`."""
+    name = session.header.meta.get("model")
+    return name if isinstance(name, str) and name else LEGACY_MODEL
+
+
 def make_model(name: str, n_balls: int) -> Any:
     """A model (registered name or import path) for a room with ``n_balls`` balls.
 
@@ -93,7 +106,7 @@ def signal_report(index: int, t: float, engine: Engine) -> SignalReport:
 
 def infer_session(
     session: Session,
-    model_name: str = "woodward2009",
+    model_name: str | None = None,
     engine_name: str = "collapsed",
     *,
     engine_options: dict[str, Any] | None = None,
@@ -103,7 +116,10 @@ def infer_session(
 
     Signals of a kind the model does not know are skipped with a warning (session-format.md).
     A signal with inconsistent evidence is reported as rejected and inference continues.
+    ``model_name`` None: the model the session was taught with (:func:`recorded_model`).
     """
+    if model_name is None:
+        model_name = recorded_model(session)
     model = make_model(model_name, session.header.n_balls)
     engine = make_engine(engine_name, model, session.start, **(engine_options or {}))
     known = getattr(model, "signal_kinds", frozenset({"reward"}))

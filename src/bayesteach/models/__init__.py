@@ -14,4 +14,4 @@ __all__ = [
 MODELS: Registry[type] = Registry("model", {"progress": Progress, "woodward2009": Woodward2009})
 
 #: the model every command uses unless told otherwise
-DEFAULT_MODEL = "woodward2009"
+DEFAULT_MODEL = "progress"

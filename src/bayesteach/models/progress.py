@@ -37,7 +37,7 @@ MISTAKE, REPEAT = 0, 5
 #: (progress per ``progress_mm`` of progress, dwelling per ``target_repeat_s`` at the target)
 FACING, PROGRESS, CAPTURE, ARRIVE, DWELL = range(5)
 N_OCC = 5
-POINT = np.array([True, False, True, True, False])
+POINT = np.array([False, False, True, True, False])
 KIND_OF_OCC = np.array([0, 1, 2, 3, 3])     # occasion column -> index into KINDS
 REACH, PLACE, OTHER = 1, 2, 0          # stages (section 3)
 
@@ -75,9 +75,9 @@ class ProgressParams:
     delay_min_s: float = 0.1
     delay_max_s: float = 4.0
     # section 3: occasions
-    face_on_deg: float = 20.0
-    face_off_deg: float = 35.0
-    face_gap_s: float = 6.0
+    #: turning to face: the last this-many degrees of heading error are "turning toward"
+    #: (one expected press for turning through all of them, at w = 1)
+    face_window_deg: float = 60.0
     progress_mm: float = 150.0
     #: progress made while not heading the way it goes (more than progress_heading_deg off)
     #: counts this much: many people reward the robot *going to* the ball, not backing up
@@ -123,8 +123,8 @@ class ProgressParams:
             raise ValueError("need sep_min_mm < sep_max_mm")
         if not self.delay_min_s < self.delay_max_s:
             raise ValueError("need delay_min_s < delay_max_s")
-        if not self.face_on_deg < self.face_off_deg:
-            raise ValueError("need face_on_deg < face_off_deg")
+        if not 0 < self.face_window_deg <= 180:
+            raise ValueError(f"face_window_deg must be in (0, 180], got {self.face_window_deg}")
         if not self.target_mm < self.target_exit_mm:
             raise ValueError("need target_mm < target_exit_mm")
 
@@ -153,8 +153,8 @@ class Memory:
     stage: np.ndarray
     q: np.ndarray
     q_best: np.ndarray     # the smallest q since the last press or stage change
-    armed: np.ndarray
-    last_face: np.ndarray
+    a: np.ndarray          # heading error toward the way to go, capped at face_window_deg
+    a_best: np.ndarray     # its smallest value since the last press or stage change
     at_target: np.ndarray
 
     def copy(self) -> Memory:
@@ -282,8 +282,7 @@ class Progress:
         hi = self._lognorm_cdf(np.float64(p.delay_max_s))
         self._cdf_lo, self._cdf_mass = lo, hi - lo                      # (D,)
         self._log_prior = self._make_log_prior()
-        self._face_on = math.radians(p.face_on_deg)
-        self._face_off = math.radians(p.face_off_deg)
+        self._face_window = math.radians(p.face_window_deg)
         self._progress_heading = math.radians(p.progress_heading_deg)
 
     @classmethod
@@ -347,7 +346,9 @@ class Progress:
         if tasks is not None:
             mov, wrt, sep = mov[tasks], wrt[tasks], sep[tasks]
         held = f.held
-        place = (mov == 0) | (mov == held)
+        # [interpretation] "the robot itself" is the robot alone, as in model.md (Mov = 0
+        # gives H = 0): carrying a ball, it is not doing the task (stage OTHER)
+        place = ((mov == 0) & (held == 0)) | ((mov >= 1) & (mov == held))
         # [choice] holding another ball is still reaching for Mov: a person rewards facing and
         # approaching the ball they want moved whatever the robot carries
         reach = (mov >= 1) & (held != mov)
@@ -363,8 +364,8 @@ class Progress:
 
     def initial_memory(self, f: Features) -> Memory:
         stage, q, err, _ = self._stage_q(f)
-        return Memory(stage=stage, q=q, q_best=q.copy(), armed=err > self._face_on,
-                      last_face=np.full(self.n_tasks, -np.inf),
+        a = np.minimum(err, self._face_window)
+        return Memory(stage=stage, q=q, q_best=q.copy(), a=a, a_best=a.copy(),
                       at_target=(stage == PLACE) & (q <= self.params.target_mm))
 
     def detect(self, mem: Memory, f: Features, t: float, dt: float,
@@ -385,17 +386,19 @@ class Progress:
         weight = np.where(heading <= self._progress_heading, 1.0, p.progress_off_heading)
         occ[:, PROGRESS] = gain * weight / p.progress_mm
         q_best = np.where(same, np.minimum(mem.q_best, q), q)
-        armed = mem.armed | changed
-        face = armed & (err < self._face_on) & (t - mem.last_face >= p.face_gap_s)
-        occ[:, FACING] = face
-        last_face = np.where(face, t, mem.last_face)
-        armed = (armed & ~face) | (err > self._face_off)
+        # facing, a rate too: new angular ground in the last face_window_deg of turning toward
+        # Mov (reach) or the way that brings the separation right (place), whatever exact
+        # threshold a person uses for "it looks at it now"
+        a = np.minimum(err, self._face_window)
+        turn = np.where(same, np.maximum(mem.a_best - a, 0.0), 0.0)
+        occ[:, FACING] = turn / self._face_window
+        a_best = np.where(same, np.minimum(mem.a_best, a), a)
         on = (stage == PLACE) & (q <= p.target_mm)
         was = mem.at_target & ~changed
         occ[:, ARRIVE] = on & ~was
         occ[:, DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
         at_target = on | (was & (stage == PLACE) & (q <= p.target_exit_mm))
-        return Memory(stage=stage, q=q, q_best=q_best, armed=armed, last_face=last_face,
+        return Memory(stage=stage, q=q, q_best=q_best, a=a, a_best=a_best,
                       at_target=at_target), occ
 
     # ---- context --------------------------------------------------------------------------
@@ -490,7 +493,8 @@ class Progress:
         if step.counted:
             context.last_press = step.t
             # the teacher's new reference: progress from here on is new ground
-            context.memory = replace(context.memory, q_best=context.memory.q.copy())
+            context.memory = replace(context.memory, q_best=context.memory.q.copy(),
+                                     a_best=context.memory.a.copy())
         context.m += 1
 
     # ---- reading the posterior (sections 5-6) ---------------------------------------------

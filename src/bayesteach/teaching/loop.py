@@ -23,7 +23,7 @@ import numpy as np
 
 from ..geometry import separations
 from ..inference import InconsistentEvidence
-from ..models import MODELS, LearnedTask
+from ..models import DEFAULT_MODEL, MODELS, LearnedTask
 from ..replay import SignalReport, make_engine, make_model, signal_report
 from ..session import EndEvent, Event, Header, Session, SignalEvent, StateEvent
 from ..snapshot import Snapshot
@@ -161,7 +161,7 @@ class TeachingLoop:
     """
 
     def __init__(self, world: WorldState, world_params: WorldParams, rng: np.random.Generator,
-                 *, model: str = "woodward2009", engine: str = "collapsed",
+                 *, model: str = DEFAULT_MODEL, engine: str = "collapsed",
                  engine_options: dict[str, Any] | None = None, selector: str | None = None,
                  camera_rng: np.random.Generator | None = None,
                  params: LoopParams | None = None, meta: dict[str, Any] | None = None,
@@ -347,7 +347,7 @@ class SimulationResult:
 
 def simulate(task: Task, teacher: Teacher, seed: int, *,
              world_params: WorldParams | None = None, world: WorldState | None = None,
-             model: str = "woodward2009", engine: str = "collapsed",
+             model: str = DEFAULT_MODEL, engine: str = "collapsed",
              selector: str | None = None, params: LoopParams | None = None,
              sink: Callable[[Header, Event], None] | None = None,
              on_signal: Callable[[TeachingLoop, SignalReport], None] | None = None,

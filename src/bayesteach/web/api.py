@@ -29,7 +29,14 @@ from fastapi.responses import Response
 from pydantic import BaseModel
 
 from ..inference import InconsistentEvidence
-from ..replay import SignalReport, make_engine, make_model, signal_report
+from ..replay import (
+    LEGACY_MODEL,
+    SignalReport,
+    make_engine,
+    make_model,
+    recorded_model,
+    signal_report,
+)
 from ..session import SessionFormatError, SignalEvent, StateEvent, session_lines
 from ..store import Store, StoreError, UnknownSessionError
 from .belief import belief_json, learned_json, reading_json
@@ -41,9 +48,6 @@ log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/api", tags=["sessions"])
 
-LEGACY_MODEL = "woodward2009"
-"""The model of a stored session whose header names none: the web app taught with the
-paper's model before sessions recorded theirs."""
 
 BELIEF_EVERY_S = 1.0
 """A replay's belief panels between signals, once per this much session time."""
@@ -182,7 +186,7 @@ def replay_timeline(session: Any) -> dict[str, Any]:
         (``[{t, signal, belief}]``, ``signal`` the reports so far), ``learned`` (json).
     """
     meta = session.header.meta
-    name = str(meta.get("model") or LEGACY_MODEL)
+    name = recorded_model(session)
     model = make_model(name, session.header.n_balls)
     engine = make_engine(str(meta.get("engine") or "collapsed"), model, session.start)
     known = getattr(model, "signal_kinds", frozenset({"reward"}))
