@@ -211,9 +211,11 @@ def test_watch_a_simulated_teacher(page, server):
     count = page.get_by_test_id("signal-count")
     wait_until(lambda: int(count.text_content()) >= 2, timeout=20)  # presses as they happen
     assert posterior(page)["mov-1"] > 0.3
-    # the spacebar does nothing while the simulated teacher teaches
-    n = int(count.text_content())
+    # the spacebar does nothing while the simulated teacher teaches (paused: presses the
+    # teacher made before the pause may still be on their way to the page)
     page.get_by_test_id("pause").click()
+    page.wait_for_timeout(1500)
+    n = int(count.text_content())
     page.keyboard.press("Space")
     page.wait_for_timeout(300)
     assert int(count.text_content()) == n

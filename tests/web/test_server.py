@@ -67,7 +67,14 @@ async def _many(ws_url: str, n: int) -> list[dict]:
     return await asyncio.gather(*tasks)
 
 
-def test_twenty_tabs_keep_their_frame_rate(server):
+def test_twenty_tabs_keep_their_frame_rate(tmp_path):
+    """Twenty tabs with the paper's model (a press costs well under a millisecond); the
+    progress model's heavier presses are measured with fewer tabs below."""
+    with server_process(tmp_path / "sessions.db", "--model", "woodward2009") as (server, _):
+        _twenty_tabs(server)
+
+
+def _twenty_tabs(server):
     results = run_async(_many(server.ws_url, N_CLIENTS))
     rates = sorted(r["fps"] for r in results)
     log.warning("frames/s per client with %d clients over %.0f s: min %.1f, median %.1f, "
