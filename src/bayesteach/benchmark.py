@@ -11,6 +11,23 @@ Rows (JSON, one object each, ``kind`` tells which):
               variation distance to the exact collapsed posterior, median over simulated
               sessions of the mean over each session's signals (``*_final``: at the last one).
 ``simulator`` ``steps_per_s, simulated_s_per_wall_s, sessions_per_minute``.
+``session_speed``      the progress section (issue 10): ``model, selector, sessions,
+              simulated_s, wall_s, simulated_s_per_wall_s`` for whole simulated sessions of
+              the paper's task (Task(1, 2, 305), shaping teacher) with each model and its
+              own selector, the two models interleaved seed by seed in this process.
+``session_breakdown``  ``model, part, calls, total_s, share, per_call_us_median``: where
+              the wall time of those sessions goes (an instrumented re-run of the same
+              seeds, see :func:`session_breakdown`).
+``progress_scaling``   ``sep_step_mm, n_habits, n_static, watch_us_*, update_us_*,
+              select_us_*``: one recorded progress session replayed through progress models
+              with different grids (collapsed engine), timing every ``Engine.watch`` (one per
+              state event), every ``Engine.update`` (one per press) and ``InfoSelector.select``
+              at fixed decision points.
+``progress_growth``    ``op, exponent, exponent_large``: the fitted slope of log(time) on
+              log(n_static) over every grid (and over the three largest).
+
+Sections (``BenchConfig.sections``): ``latency`` (latency, ratio, accuracy), ``simulator``
+(physics, simulator) and ``progress`` (the four ``session_*``/``progress_*`` kinds).
 
 Sessions for latency are synthetic and consistent (every signal accepted, so n is exact):
 the robot holds ball 1 and wanders near ball 2, as in the 10,000-signal test. Sessions for
@@ -22,10 +39,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import time
 import tracemalloc
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,7 +55,8 @@ from .inference import ENGINES, Engine, InconsistentEvidence, MemoryCapExceeded
 from .models import Woodward2009
 from .snapshot import Snapshot
 
-__all__ = ["BenchConfig", "run_benchmarks", "write_report", "holding_session"]
+__all__ = ["BenchConfig", "run_benchmarks", "write_report", "holding_session",
+           "progress_rows", "progress_report_lines", "update_report_section"]
 
 BALLS = np.array([[500.0, 800.0], [2200.0, 900.0], [1500.0, 2400.0]])
 
@@ -54,12 +74,26 @@ class BenchConfig:
     accuracy_sessions: int = 16
     repeats: int = 5
     seed: int = 2026
+    #: which parts to run: "latency" (engines, particle accuracy), "simulator", "progress"
+    sections: tuple[str, ...] = ("latency", "simulator", "progress")
+    #: progress section: whole sessions of the paper's task, one per seed and model
+    progress_seeds: tuple[int, ...] = (3, 4, 5, 6)
+    #: progress grids as (sep_step_mm, habits): habits "one" (1 x 1 x 3 x 2), "default"
+    #: (3 x 3 x 3 x 2) or "wide" (5 x 5 x 3 x 2 silence x mistakes x style x delay)
+    progress_grids: tuple[tuple[float, str], ...] = (
+        (25.0, "one"), (100.0, "default"), (50.0, "default"), (25.0, "default"),
+        (12.5, "default"), (12.5, "wide"))
+    #: select() is timed after every press and every this many state events
+    progress_select_every: int = 25
 
     @classmethod
     def quick(cls) -> BenchConfig:
         return cls(enumerate_max_n=9, collapsed_ns=(1, 2, 5, 9, 100, 1000),
                    particle_counts=(100, 2000), particle_ns=(10, 100),
-                   accuracy_counts=(300, 2000), accuracy_sessions=3, repeats=3)
+                   accuracy_counts=(300, 2000), accuracy_sessions=3, repeats=3,
+                   progress_seeds=(3,),
+                   progress_grids=((25.0, "one"), (100.0, "default"), (25.0, "default")),
+                   progress_select_every=50)
 
 
 def holding_session(n: int, rng: np.random.Generator) -> tuple[Snapshot, list[Snapshot]]:
@@ -280,6 +314,245 @@ def physics_row(log: Callable[[str], None]) -> dict[str, Any]:
     return {"kind": "physics", "steps_per_s": n / dt, "simulated_s_per_wall_s": n * p.dt / dt}
 
 
+# ---- the progress model (issue 10): whole sessions, breakdown, cost vs grid size ---------
+
+#: the paper's task, taught by the shaping teacher (the demo's session)
+PROGRESS_TASK = (1, 2, 305.0)
+#: habit grids for :attr:`BenchConfig.progress_grids` (values, prior), each summing to 1
+HABIT_GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
+    "one": {"silence": (0.4,), "silence_prior": (1.0,),
+            "mistakes_per_s": (0.02,), "mistakes_prior": (1.0,)},
+    "default": {},
+    "wide": {"silence": (0.1, 0.25, 0.4, 0.55, 0.7),
+             "silence_prior": (0.2, 0.2, 0.2, 0.2, 0.2),
+             "mistakes_per_s": (0.003, 0.008, 0.02, 0.04, 0.08),
+             "mistakes_prior": (0.2, 0.2, 0.2, 0.2, 0.2)},
+}
+#: the parts of a session's wall time (:func:`session_breakdown`), in report order
+PARTS = ("physics+controller", "teacher", "engine.watch", "engine.update", "report",
+         "select", "setup", "execution", "other")
+
+
+def _stopwatch(f: Callable[..., Any], bucket: list[float]) -> Callable[..., Any]:
+    """``f`` that appends the wall time (s) of every call to ``bucket``."""
+    def timed(*a: Any, **k: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            bucket.append(time.perf_counter() - t0)
+    return timed
+
+
+@contextmanager
+def _timed(targets: list[tuple[Any, str, str]], calls: dict[str, list[float]]
+           ) -> Iterator[None]:
+    """Wrap ``owner.attr`` (a class's method or a module's function) so that every call
+    appends its wall time (s) to ``calls[part]``; restores everything on exit.
+
+    The wrapped calls must not nest one another (each second is counted once).
+    """
+    saved = []
+    try:
+        for owner, attr, part in targets:
+            own = attr in vars(owner)
+            orig = vars(owner)[attr] if own else getattr(owner, attr)
+            saved.append((owner, attr, own, orig))
+            setattr(owner, attr, _stopwatch(getattr(owner, attr),
+                                            calls.setdefault(part, [])))
+        yield
+    finally:
+        for owner, attr, own, orig in reversed(saved):
+            if own:
+                setattr(owner, attr, orig)
+            else:
+                delattr(owner, attr)
+
+
+def _session(model: str, seed: int) -> Any:
+    from .teaching import TEACHERS, Task, simulate
+
+    task = Task(*PROGRESS_TASK)
+    return simulate(task, TEACHERS["shaping"](task, np.random.default_rng(seed)), seed,
+                    model=model)
+
+
+def session_breakdown(model: str, seed: int) -> tuple[Any, float, dict[str, list[float]]]:
+    """Re-run one session with its parts timed: ``(result, wall_s, per-part call times)``.
+
+    Parts: the robot's physics step with its controller (``GoalFollower.step``), the
+    simulated teacher (``observe``), ``Engine.watch`` (one per recorded state event, 5 Hz),
+    ``Engine.update`` (one per press), the per-press posterior summary (``signal_report``),
+    the selector's ``select`` (one per decision), building the model (``make_model``), the
+    execution of the learned task after teaching, and the rest of the loop. The wrappers
+    add about a microsecond per call, so the instrumented wall time is a little longer than
+    the plain run's.
+    """
+    from .inference.base import Engine
+    from .teaching import TEACHERS, Task, loop, simulate
+    from .teaching.actions import InfoSelector, SampleSelector
+
+    task = Task(*PROGRESS_TASK)
+    teacher = TEACHERS["shaping"](task, np.random.default_rng(seed))
+    calls: dict[str, list[float]] = {}
+    targets = [(loop.GoalFollower, "step", "physics+controller"),
+               (type(teacher), "observe", "teacher"),
+               (Engine, "watch", "engine.watch"), (Engine, "update", "engine.update"),
+               (loop, "signal_report", "report"),
+               (InfoSelector, "select", "select"), (SampleSelector, "select", "select"),
+               (loop, "make_model", "setup"), (loop.TeachingLoop, "execute", "execution")]
+    with _timed(targets, calls):
+        t0 = time.perf_counter()
+        res = simulate(task, teacher, seed, model=model)
+        wall = time.perf_counter() - t0
+    return res, wall, calls
+
+
+def _grid_model(sep_step_mm: float, habits: str) -> Any:
+    from .models import Progress, ProgressParams
+
+    return Progress(ProgressParams(sep_step_mm=sep_step_mm, **HABIT_GRIDS[habits]))
+
+
+def time_progress_grid(model: Any, session: Any, select_every: int, seed: int
+                       ) -> dict[str, list[float]]:
+    """Replay ``session`` through ``model`` (collapsed engine) as the loop fed it, timing
+    every ``watch`` and ``update`` and ``InfoSelector.select`` after every press and every
+    ``select_every`` state events (µs per call)."""
+    from .session import SignalEvent, StateEvent
+    from .teaching.actions import InfoSelector
+
+    eng = ENGINES["collapsed"](model, session.start)
+    sel, rng = InfoSelector(), np.random.default_rng(seed)
+    out: dict[str, list[float]] = {"watch": [], "update": [], "select": []}
+    n_state = 0
+
+    def select(snap: Snapshot) -> None:
+        t0 = time.perf_counter()
+        sel.select(eng.posterior(), model, eng.context, snap, rng)
+        out["select"].append((time.perf_counter() - t0) * 1e6)
+
+    for ev in session.events:
+        if isinstance(ev, StateEvent):
+            t0 = time.perf_counter()
+            eng.watch(ev)
+            out["watch"].append((time.perf_counter() - t0) * 1e6)
+            n_state += 1
+            if n_state % select_every == 0:
+                select(ev.snapshot)
+        elif isinstance(ev, SignalEvent) and ev.kind == "reward":
+            t0 = time.perf_counter()
+            eng.update(ev)
+            out["update"].append((time.perf_counter() - t0) * 1e6)
+            select(ev.snapshot)
+    return out
+
+
+def _slope(s: list[int], us: list[float]) -> float | None:
+    if len(s) < 2 or len(set(s)) < 2:
+        return None
+    return float(np.polyfit(np.log(s), np.log(us), 1)[0])
+
+
+def _learned_right(res: Any) -> bool:
+    """The evaluation's success: the right pair and the separation within 50 mm."""
+    lt = res.learned
+    return (lt.mov, lt.wrt) == PROGRESS_TASK[:2] and lt.distance_mm is not None \
+        and abs(lt.distance_mm - PROGRESS_TASK[2]) <= 50.0
+
+
+def progress_rows(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Whole sessions (progress vs woodward2009), their breakdown, and cost vs grid size."""
+    from .models import MODELS
+
+    models = ("progress", "woodward2009")
+    rows: list[dict[str, Any]] = []
+    # 1. whole sessions, plain (the headline number), the two models interleaved per seed
+    acc = {m: {"sim": 0.0, "wall": 0.0, "signals": 0, "results": []} for m in models}
+    for seed in cfg.progress_seeds:
+        for m in models:
+            res = _session(m, seed)
+            a = acc[m]
+            a["sim"] += res.teaching_time_s
+            a["wall"] += res.wall_time_s
+            a["signals"] += res.n_signals
+            a["results"].append(res)
+            log(f"{m} session seed {seed}: {res.n_signals} presses, "
+                f"{res.teaching_time_s:.0f} s simulated in {res.wall_time_s:.2f} s "
+                f"({res.teaching_time_s / res.wall_time_s:,.0f}x real time)")
+    for m in models:
+        a = acc[m]
+        per = [r.teaching_time_s / r.wall_time_s for r in a["results"]]
+        rows.append({"kind": "session_speed", "model": m,
+                     "selector": getattr(MODELS[m], "default_selector", "sample"),
+                     "sessions": len(per), "seeds": list(cfg.progress_seeds),
+                     "simulated_s": a["sim"], "wall_s": a["wall"], "presses": a["signals"],
+                     "simulated_s_per_wall_s": a["sim"] / a["wall"],
+                     "simulated_s_per_wall_s_median": float(np.median(per)),
+                     "learned_right": sum(map(_learned_right, a["results"])),
+                     "gave_up": sum(bool(r.gave_up) for r in a["results"])})
+    # 2. where the time goes: the same seeds again, instrumented
+    for m in models:
+        calls: dict[str, list[float]] = {}
+        wall = 0.0
+        for seed in cfg.progress_seeds:
+            _, w, c = session_breakdown(m, seed)
+            wall += w
+            for k, v in c.items():
+                calls.setdefault(k, []).extend(v)
+        timed = sum(sum(v) for v in calls.values())
+        calls["other"] = [max(wall - timed, 0.0)]
+        for part in PARTS:
+            v = calls.get(part, [])
+            n = len(v) if part != "other" else 0
+            rows.append({"kind": "session_breakdown", "model": m, "part": part,
+                         "calls": n, "total_s": float(sum(v)),
+                         "share": float(sum(v)) / wall if wall > 0 else 0.0,
+                         "per_call_us_median": float(np.median(v)) * 1e6 if n else None,
+                         "ms_per_simulated_s": 1e3 * float(sum(v)) / acc[m]["sim"],
+                         "wall_s": wall})
+        log(f"{m} breakdown: " + ", ".join(
+            f"{r['part']} {r['share']:.0%}" for r in rows[-len(PARTS):]))
+    # 3. watch / update / select vs the number of static hypotheses, one recorded session
+    session = acc["progress"]["results"][0].session
+    grid_rows = []
+    for step_mm, habits in cfg.progress_grids:
+        model = _grid_model(step_mm, habits)
+        us = time_progress_grid(model, session, cfg.progress_select_every, cfg.seed)
+        row = {"kind": "progress_scaling", "sep_step_mm": step_mm, "habits": habits,
+               "n_tasks": int(model.n_tasks), "n_habits": int(model.n_habits),
+               "n_static": int(model.static_values.shape[0])}
+        for op, v in us.items():
+            med, p90 = _percentiles(v) if v else (None, None)
+            row.update({f"{op}_calls": len(v), f"{op}_us_median": med, f"{op}_us_p90": p90})
+        grid_rows.append(row)
+        log(f"progress S={row['n_static']:,}: watch {row['watch_us_median']:,.0f} µs, "
+            f"update {row['update_us_median']:,.0f} µs, select {row['select_us_median']:,.0f} µs")
+    grid_rows.sort(key=lambda r: r["n_static"])
+    return rows + grid_rows + growth_rows(grid_rows)
+
+
+def growth_rows(grid_rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Fitted exponents k of time ∝ S^k from ``progress_scaling`` rows (sorted by S).
+
+    ``exponent``: every grid; ``exponent_sep``: the grids with the default habits only (S
+    grows with the separation grid alone, the habit arrays keep their shape);
+    ``exponent_large``: the three largest S (None with fewer than four grids).
+    """
+    out = []
+    for op in ("watch", "update", "select"):
+        pts = [(r["n_static"], r[f"{op}_us_median"], r["habits"]) for r in grid_rows
+               if r[f"{op}_us_median"]]
+        s_all, us_all = [p[0] for p in pts], [p[1] for p in pts]
+        sep = [(p[0], p[1]) for p in pts if p[2] == "default"]
+        out.append({"kind": "progress_growth", "op": op, "points": len(pts),
+                    "exponent": _slope(s_all, us_all),
+                    "exponent_sep": _slope([p[0] for p in sep], [p[1] for p in sep]),
+                    "exponent_large": _slope(s_all[-3:], us_all[-3:]) if len(pts) > 3
+                    else None})
+    return out
+
+
 def machine() -> dict[str, Any]:
     cpu = platform.processor() or platform.machine()
     try:
@@ -289,23 +562,43 @@ def machine() -> dict[str, Any]:
                 break
     except OSError:
         pass
-    import os
-
     import scipy
 
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             "numpy": np.__version__, "scipy": scipy.__version__,
-            "platform": platform.platform()}
+            "platform": platform.platform(), "load_avg_1min": _load()}
+
+
+def _load() -> float | None:
+    try:
+        return float(os.getloadavg()[0])
+    except (OSError, AttributeError):
+        return None
 
 
 def run_benchmarks(cfg: BenchConfig, log: Callable[[str], None] = print) -> dict[str, Any]:
+    unknown = set(cfg.sections) - {"latency", "simulator", "progress"}
+    if unknown:
+        raise ValueError(f"unknown bench sections {sorted(unknown)}; "
+                         "valid: latency, simulator, progress")
     t0 = time.perf_counter()
-    rows = latency_rows(cfg, log)
-    rows.append(physics_row(log))
-    acc, sim = accuracy_rows(cfg, log)
-    rows += acc
-    rows.append(sim)
-    return {"machine": machine(), "config": cfg.__dict__, "rows": rows,
+    load0 = _load()
+    rows: list[dict[str, Any]] = []
+    if "latency" in cfg.sections:
+        rows += latency_rows(cfg, log)
+    if "simulator" in cfg.sections:
+        rows.append(physics_row(log))
+    if "latency" in cfg.sections or "simulator" in cfg.sections:
+        acc, sim = accuracy_rows(cfg, log)
+        if "latency" in cfg.sections:
+            rows += acc
+        if "simulator" in cfg.sections:
+            rows.append(sim)
+    if "progress" in cfg.sections:
+        rows += progress_rows(cfg, log)
+    m = machine()
+    m["load_avg_1min_start"] = load0
+    return {"machine": m, "config": cfg.__dict__, "rows": rows,
             "wall_s": time.perf_counter() - t0}
 
 
@@ -320,24 +613,25 @@ def write_report(result: dict[str, Any], path: Path, command: str) -> list[Path]
     figdir.mkdir(parents=True, exist_ok=True)
     written = []
 
-    fig = Figure(figsize=(7.5, 4.8))
-    ax = fig.add_subplot()
-    for eng, style in (("enumerate", "o-"), ("collapsed", "s-")):
-        pts = [(r["signals"], r["update_us_median"]) for r in lat if r["engine"] == eng]
-        if pts:
-            ax.plot(*zip(*pts, strict=True), style, label=eng)
-    for n_p in sorted({r["particles"] for r in lat if r["engine"] == "particles"}):
-        pts = [(r["signals"], r["update_us_median"]) for r in lat
-               if r["engine"] == "particles" and r["particles"] == n_p]
-        ax.plot(*zip(*pts, strict=True), "^--", label=f"particles N={n_p:,}")
-    ax.set(xscale="log", yscale="log", xlabel="signals so far (n)",
-           ylabel="update time, median (µs)", title="Posterior update latency")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    p1 = figdir / "bench_latency.png"
-    fig.savefig(p1, dpi=110)
-    written.append(p1)
+    if lat:
+        fig = Figure(figsize=(7.5, 4.8))
+        ax = fig.add_subplot()
+        for eng, style in (("enumerate", "o-"), ("collapsed", "s-")):
+            pts = [(r["signals"], r["update_us_median"]) for r in lat if r["engine"] == eng]
+            if pts:
+                ax.plot(*zip(*pts, strict=True), style, label=eng)
+        for n_p in sorted({r["particles"] for r in lat if r["engine"] == "particles"}):
+            pts = [(r["signals"], r["update_us_median"]) for r in lat
+                   if r["engine"] == "particles" and r["particles"] == n_p]
+            ax.plot(*zip(*pts, strict=True), "^--", label=f"particles N={n_p:,}")
+        ax.set(xscale="log", yscale="log", xlabel="signals so far (n)",
+               ylabel="update time, median (µs)", title="Posterior update latency")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        p1 = figdir / "bench_latency.png"
+        fig.savefig(p1, dpi=110)
+        written.append(p1)
 
     if acc:
         fig = Figure(figsize=(6.5, 4.2))
@@ -361,9 +655,11 @@ def write_report(result: dict[str, Any], path: Path, command: str) -> list[Path]
            f"Generated by `{command}` in {result['wall_s']:.0f} s on {m['cpu']} "
            f"({m['cores']} cores), Python {m['python']}, NumPy {m['numpy']}, "
            f"SciPy {m['scipy']}. All numbers come from this one run, measured side by side.",
-           "", "## Update latency", "",
-           "| engine | n | particles | median µs | p90 µs | peak bytes |",
-           "| --- | ---: | ---: | ---: | ---: | ---: |"]
+           ""]
+    if lat:
+        out += ["## Update latency", "",
+                "| engine | n | particles | median µs | p90 µs | peak bytes |",
+                "| --- | ---: | ---: | ---: | ---: | ---: |"]
     for r in lat:
         out.append(f"| {r['engine']} | {r['signals']} | {r['particles'] or ''} | "
                    f"{r['update_us_median']:,.1f} | {r['update_us_p90']:,.1f} | "
@@ -376,7 +672,8 @@ def write_report(result: dict[str, Any], path: Path, command: str) -> list[Path]
     if ratios:
         out += ["", "| n | enumerate / collapsed (median update time) |", "| ---: | ---: |"]
         out += [f"| {r['signals']} | {r['enumerate_over_collapsed']:,.0f}x |" for r in ratios]
-    out += ["", "![latency](docs/bench_latency.png)", ""]
+    if lat:
+        out += ["", "![latency](docs/bench_latency.png)", ""]
     if acc:
         out += ["## Particle filter accuracy", "",
                 f"Against the exact `collapsed` posterior on {acc[0]['sessions']} simulated "
@@ -390,7 +687,8 @@ def write_report(result: dict[str, Any], path: Path, command: str) -> list[Path]
         out += ["", "![accuracy](docs/bench_accuracy.png)", ""]
     sim = next((r for r in rows if r["kind"] == "simulator"), None)
     phys = next((r for r in rows if r["kind"] == "physics"), None)
-    out += ["## Simulator", ""]
+    if phys or sim:
+        out += ["## Simulator", ""]
     if phys:
         out.append(f"- physics + controller: {phys['steps_per_s']:,.0f} steps/s "
                    f"({phys['simulated_s_per_wall_s']:,.0f}x real time)")
@@ -398,10 +696,147 @@ def write_report(result: dict[str, Any], path: Path, command: str) -> list[Path]
         out.append(f"- whole teaching sessions (teacher, robot, posterior): "
                    f"{sim['simulated_s_per_wall_s']:,.0f}x real time, "
                    f"{sim['sessions_per_minute']:,.1f} sessions per minute")
-    out += ["", f"Reproduce: `{command}` (JSON rows with `--json FILE`)."]
+    out += ["", *progress_report_lines(result)]
+    out += [f"Reproduce: `{command}` (JSON rows with `--json FILE`)."]
     path.write_text("\n".join(out) + "\n")
     written.append(path)
     return written
+
+
+PROGRESS_HEADING = "## Progress model (issue 10)"
+
+
+def _us(x: float | None) -> str:
+    return "" if x is None else f"{x:,.0f}" if x >= 100 else f"{x:,.1f}"
+
+
+def progress_report_lines(result: dict[str, Any]) -> list[str]:
+    """The progress section of ``BENCHMARKS.md`` (empty when the run had none)."""
+    rows = result["rows"]
+    speed = {r["model"]: r for r in rows if r["kind"] == "session_speed"}
+    if not speed:
+        return []
+    m = result["machine"]
+    loads = [x for x in (m.get("load_avg_1min_start"), m.get("load_avg_1min")) if x is not None]
+    load = (f"load average {loads[0]:.1f} at the start, {loads[-1]:.1f} at the end on "
+            f"{m['cores']} cores" if loads else "load unknown")
+    busy = bool(loads) and max(loads) >= 0.5 * (m["cores"] or 1)
+    out = [PROGRESS_HEADING, "",
+           f"Measured in one process on {m['cpu']} ({m['cores']} cores), Python {m['python']}, "
+           f"NumPy {m['numpy']}; {load}"
+           + (" (the machine was busy: read the ratios, not the absolute times)" if busy
+              else "") + ". The two models ran interleaved, seed by seed.", "",
+           "### Whole sessions", "",
+           f"The paper's task (Task(1, 2, 305 mm)), shaping teacher, seeds "
+           f"{', '.join(map(str, speed['progress']['seeds']))}; each model with its own "
+           "selector; `simulate` from the start to the end of the execution of the learned "
+           "task. x real time = simulated teaching seconds / wall seconds (sums over the "
+           "sessions).", "",
+           "| model | selector | sessions | presses | simulated s | wall s | x real time "
+           "| median per session | learned right | hit the 900 s limit or gave up |",
+           "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for r in speed.values():
+        out.append(f"| {r['model']} | {r['selector']} | {r['sessions']} | {r['presses']} | "
+                   f"{r['simulated_s']:,.0f} | {r['wall_s']:.2f} | "
+                   f"{r['simulated_s_per_wall_s']:,.0f}x | "
+                   f"{r['simulated_s_per_wall_s_median']:,.0f}x | "
+                   f"{r['learned_right']}/{r['sessions']} | {r['gave_up']} |")
+    if "progress" in speed and "woodward2009" in speed:
+        pr, ww = speed["progress"], speed["woodward2009"]
+        slower = ww["simulated_s_per_wall_s"] / pr["simulated_s_per_wall_s"]
+        out += ["", f"progress runs at {pr['simulated_s_per_wall_s']:,.0f}x real time "
+                f"(target: >= 500x), {slower:,.1f}x "
+                f"slower per simulated second than woodward2009 "
+                f"({ww['simulated_s_per_wall_s']:,.0f}x); its sessions are shorter "
+                f"({pr['simulated_s'] / pr['sessions']:,.0f} s vs "
+                f"{ww['simulated_s'] / ww['sessions']:,.0f} s of teaching), so per session "
+                f"{pr['wall_s'] / pr['sessions']:.2f} s vs {ww['wall_s'] / ww['sessions']:.2f} s "
+                "of wall time."]
+    br = [r for r in rows if r["kind"] == "session_breakdown"]
+    if br:
+        out += ["", "Where the wall time goes (the same seeds re-run with each part timed by "
+                "`time.perf_counter` wrappers; share of the instrumented wall time, calls "
+                "summed over the sessions, median µs per call, and wall ms per simulated "
+                "second: at 500x real time the whole budget is 2 ms per simulated second):",
+                "", "| part | " + " | ".join(f"{mod} share | calls | µs/call | ms/sim s"
+                                           for mod in speed)
+                + " |", "| --- |" + " ---: | ---: | ---: | ---: |" * len(speed)]
+        by = {(r["model"], r["part"]): r for r in br}
+        for part in PARTS:
+            cells = []
+            for mod in speed:
+                r = by.get((mod, part))
+                cells.append("| | | |" if r is None else
+                             f"{r['share']:.1%} | {r['calls'] or ''} | "
+                             f"{_us(r['per_call_us_median'])} | "
+                             f"{r['ms_per_simulated_s']:.2f} |")
+            out.append(f"| {part} | " + " ".join(cells))
+        tot = []
+        for mod in speed:
+            wall = next((r["wall_s"] for r in br if r["model"] == mod), None)
+            tot.append("| | | |" if wall is None else
+                       f"100% | | | {1e3 * wall / speed[mod]['simulated_s']:.2f} |")
+        out.append("| **total** | " + " ".join(tot))
+        out.append("")
+        out.append("Parts: `physics+controller` is `GoalFollower.step` (one per physics step; "
+                   "the median is low where the robot mostly waits at rest), "
+                   "`teacher` the simulated teacher's `observe` (every step), "
+                   "`engine.watch` one per recorded state (5 Hz; a no-op for woodward2009), "
+                   "`engine.update` one per press, `report` the per-press posterior summary, "
+                   "`select` one per decision, `setup` building the model, `execution` the "
+                   "learned task performed afterwards, `other` the rest of the loop.")
+    sc = [r for r in rows if r["kind"] == "progress_scaling"]
+    if sc:
+        out += ["", "### Cost vs the number of hypotheses", "",
+                "The first progress session above (its recorded events) replayed through "
+                "progress models with other grids (collapsed engine): every `Engine.watch` "
+                "(per-frame silence update), every `Engine.update` (press), and "
+                "`InfoSelector.select` after every press and at regular state events. "
+                "Habits: `one` = 1 silence x 1 mistake rate x 3 styles x 2 delays, "
+                "`default` = 3 x 3 x 3 x 2, `wide` = 5 x 5 x 3 x 2.", "",
+                "| sep step mm | habits | tasks | S (static) | watch µs median | p90 | "
+                "update µs median | select µs median | p90 | select calls |",
+                "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+        for r in sc:
+            out.append(f"| {r['sep_step_mm']:g} | {r['habits']} ({r['n_habits']}) | "
+                       f"{r['n_tasks']:,} | {r['n_static']:,} | {_us(r['watch_us_median'])} | "
+                       f"{_us(r['watch_us_p90'])} | {_us(r['update_us_median'])} | "
+                       f"{_us(r['select_us_median'])} | {_us(r['select_us_p90'])} | "
+                       f"{r['select_calls']} |")
+        gr = [r for r in rows if r["kind"] == "progress_growth"]
+        if gr:
+            out += ["", "Growth: time ∝ S^k, k fitted by least squares on the log-log "
+                    "medians: over every grid; over the default-habit grids only (S grows "
+                    "with the separation grid, the habit axes keep their shape); and over "
+                    "the three largest S (there the habit grid changes too).", "",
+                    "| call | k (all grids) | k (separation grid only) | k (three largest S) |",
+                    "| --- | ---: | ---: | ---: |"]
+
+            def k(x: float | None) -> str:
+                return "" if x is None else f"{x:.2f}"
+            out += [f"| {r['op']} | {k(r['exponent'])} | {k(r.get('exponent_sep'))} | "
+                    f"{k(r['exponent_large'])} |" for r in gr]
+    return [*out, ""]
+
+
+def update_report_section(result: dict[str, Any], path: Path) -> Path:
+    """Write the progress section into an existing ``BENCHMARKS.md``, keeping the rest.
+
+    Replaces the section from :data:`PROGRESS_HEADING` to the next ``## `` heading or the
+    closing "Reproduce" line; without one, inserts it before that line (or at the end).
+    """
+    lines = path.read_text().splitlines() if path.exists() else ["# Benchmarks", ""]
+    new = progress_report_lines(result)
+    if PROGRESS_HEADING in lines:
+        i = lines.index(PROGRESS_HEADING)
+        j = next((k for k in range(i + 1, len(lines))
+                  if lines[k].startswith("## ") or lines[k].startswith("Reproduce:")),
+                 len(lines))
+    else:
+        i = j = next((k for k, x in enumerate(lines) if x.startswith("Reproduce:")),
+                     len(lines))
+    path.write_text("\n".join([*lines[:i], *new, *lines[j:]]) + "\n")
+    return path
 
 
 def main_bench(quick: bool, json_path: str | None, report: str | None) -> int:
