@@ -288,7 +288,7 @@ class KeyBlindWatchEngine(CollapsedEngine):
         new = self._log_w + f
         lse = float(np.logaddexp.reduce(new.ravel()))
         new = new - lse
-        return (new, live, *self._latest_given(new, live)), lse
+        return (new, live), lse
 
 
 class LeakyRejectEngine(CollapsedEngine):

@@ -45,6 +45,7 @@ class CollapsedEngine(Engine):
         self._log_w = model.log_prior().astype(np.float64)[:, None]  # (live, 1): key 0 only
         self._open = np.empty((16, n_s, len(model.type_names)))      # open_k, grows
         self._latest: np.ndarray | None = None
+        self._latest_stale = False      # a watch moved the table since _latest was computed
         self._keys = np.arange(1, 17)  # merge keys 1..m, reused across updates
         a = model.absorbing_type
         self._nonabs = np.array([t for t in range(len(model.type_names)) if t != a])
@@ -94,6 +95,7 @@ class CollapsedEngine(Engine):
         self._open[m].fill(-np.inf)
         self._open[m][self._live] = open_f
         self._log_w, self._live, self._latest = new, new_live, latest
+        self._latest_stale = False
 
     def _propose_watch(self, step: Any) -> tuple[Any, float]:
         # w'[s, k] = w[s, k] * watch(s, k): a reweighting, the table keeps its shape
@@ -110,7 +112,7 @@ class CollapsedEngine(Engine):
             new, live = new[keep], live[keep]
         lse = top + float(np.log(exp_below(new, top).sum()))
         new -= lse
-        return (new, live, *self._latest_given(new, live)), lse
+        return (new, live), lse
 
     def _latest_given(self, log_w: np.ndarray, live: np.ndarray
                       ) -> tuple[np.ndarray | None, tuple[int, np.ndarray] | None]:
@@ -144,11 +146,15 @@ class CollapsedEngine(Engine):
         return latest / latest.sum(), cached
 
     def _commit_watch(self, proposal: Any) -> None:
-        self._log_w, self._live, latest, cached = proposal
-        if latest is not None:
-            self._latest, self._watch_cond = latest, cached
+        # the latest type's marginal moves with the reweighted table: recomputed when a
+        # posterior is asked for (watches come at the recording rate, posteriors far less)
+        self._log_w, self._live = proposal
+        self._latest_stale = self.n_signals > 0
 
     def posterior(self) -> _CollapsedPosterior:
+        if self._latest_stale:
+            self._latest, self._watch_cond = self._latest_given(self._log_w, self._live)
+            self._latest_stale = False
         return _CollapsedPosterior(self)
 
 

@@ -8,8 +8,10 @@ the most probable static hypothesis) is derived here once.
 
 from __future__ import annotations
 
+import weakref
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -73,14 +75,12 @@ class Posterior(ABC):
 
     def variable_values(self, name: str) -> np.ndarray:
         """The sorted values a static variable takes over the hypothesis space."""
-        return np.unique(self.model.static_values[:, self._column(name)])
+        return _value_index(self.model, self._column(name))[0].copy()
 
     def marginal(self, name: str) -> dict[int, float]:
         """Posterior marginal of a static variable, e.g. ``marginal("mov") -> {0: .., 1: ..}``."""
-        col = self.model.static_values[:, self._column(name)]
-        values = np.unique(col)
-        p = np.bincount(np.searchsorted(values, col), weights=self.static_probs(),
-                        minlength=values.size)
+        values, index = _value_index(self.model, self._column(name))
+        p = np.bincount(index, weights=self.static_probs(), minlength=values.size)
         return {int(v): float(x) for v, x in zip(values, p, strict=True)}
 
     def type_marginal(self) -> dict[str, float]:
@@ -112,3 +112,22 @@ class Posterior(ABC):
             raise KeyError(
                 f"unknown variable {name!r}; this model has {', '.join(self.model.static_names)}"
             ) from None
+
+
+#: per model, per static column: (sorted values, index of each hypothesis's value)
+_VALUE_INDEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _value_index(model: Any, column: int) -> tuple[np.ndarray, np.ndarray]:
+    """The values of one static variable and each hypothesis's index among them (cached:
+    a model's ``static_values`` never change)."""
+    try:
+        per_model = _VALUE_INDEX.setdefault(model, {})
+    except TypeError:       # a model that cannot be weakly referenced: no cache
+        per_model = {}
+    if column not in per_model:
+        col = model.static_values[:, column]
+        values, index = np.unique(col, return_inverse=True)
+        values.flags.writeable = False
+        per_model[column] = (values, index.ravel())
+    return per_model[column]
