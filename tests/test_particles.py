@@ -36,10 +36,10 @@ from bayesteach.inference import (
 )
 from bayesteach.inference.particles import (
     DEFAULT_N_PARTICLES,
-    RESAMPLERS,
     _Genealogy,
     effective_sample_size,
 )
+from bayesteach.inference.resampling import RESAMPLERS
 from bayesteach.models import Woodward2009
 from bayesteach.session import read_session
 from bayesteach.snapshot import Snapshot
