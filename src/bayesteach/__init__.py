@@ -33,13 +33,14 @@ if TYPE_CHECKING:  # pragma: no cover
     from .models import MODELS
     from .replay import InferenceReport
     from .session import Session
+    from .task import Task
     from .teaching.actions import SELECTORS
     from .teaching.loop import simulate
-    from .teaching.teachers import TEACHERS, Task, Teacher
+    from .teaching.teachers import TEACHERS, Teacher
 
 #: public name -> the module that defines it, imported on first access
 _LAZY = {
-    "Task": "bayesteach.teaching.teachers",
+    "Task": "bayesteach.task",
     "Teacher": "bayesteach.teaching.teachers",
     "TEACHERS": "bayesteach.teaching.teachers",
     "SELECTORS": "bayesteach.teaching.actions",

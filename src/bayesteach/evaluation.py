@@ -375,7 +375,7 @@ def episode_setup(seed: int, episode: int, world_params: Any = None) -> tuple[An
 
     The same for every algorithm and teacher: the grid is paired.
     """
-    from .teaching.teachers import Task
+    from .task import Task
     from .world.physics import WorldParams, initial
 
     wp = world_params if world_params is not None else WorldParams()

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from ..snapshot import Snapshot
+from ..task import Task, _is_int
 from .teachers import (
     CAPTURED_MOV,
     ButtonParams,
@@ -68,10 +69,8 @@ from .teachers import (
     Press,
     ShapingParams,
     ShapingTeacher,
-    Task,
     _ButtonTeacher,
     _finite,
-    _is_int,
     _Look,
     _Pending,
     _validate,

@@ -27,6 +27,7 @@ from ..models import DEFAULT_MODEL, MODELS, LearnedTask
 from ..replay import SignalReport, make_engine, make_model, signal_report
 from ..session import EndEvent, Event, Header, Session, SignalEvent, StateEvent
 from ..snapshot import Snapshot
+from ..task import Task
 from ..world.controller import (
     DEFAULT_TUNING,
     Approach,
@@ -46,7 +47,7 @@ from ..world.physics import (
     transition,
 )
 from .actions import SELECTORS, Plan
-from .teachers import Task, Teacher
+from .teachers import Teacher
 
 __all__ = ["GoalFollower", "LoopParams", "TeachingLoop", "Execution", "SimulationResult",
            "StoreSink", "simulate"]
