@@ -69,7 +69,7 @@ from ..world.controller import (
     execute,
     plan,
 )
-from ..world.physics import WorldParams, WorldState, _state, initial, observe, transition
+from ..world.physics import WorldParams, WorldState, at_time, initial, observe, transition
 
 __all__ = [
     "COMPLETION_MM",
@@ -136,11 +136,6 @@ def is_policy_learner(learner: object) -> bool:
 # --------------------------------------------------------------------------------------
 
 
-def _at_time(w: WorldState, t: float) -> WorldState:
-    """The same (already valid) world at another time."""
-    return _state(w.robot, w.balls, w.held, w.released, w.speed, w.turn_rate, t)
-
-
 def execute_learned(lt: LearnedTask, start: WorldState, world_params: WorldParams, *,
                     timeout_s: float = 120.0) -> tuple[WorldState, str]:
     """Perform the learned task from ``start`` (paper Fig. 4).
@@ -155,7 +150,7 @@ def execute_learned(lt: LearnedTask, start: WorldState, world_params: WorldParam
     status : str
         ``"reached"``, ``"failed"``, ``"timeout"``, or ``"not executable"`` (no distance).
     """
-    world = _at_time(start, 0.0)
+    world = at_time(start, 0.0)
     if lt.distance_mm is None:
         return world, "not executable"
     goals: list[Goal] = ([Approach(lt.wrt, lt.distance_mm)] if lt.mov == 0 else
@@ -194,7 +189,7 @@ def rollout_policy(policy: Callable[[Snapshot], tuple[tuple[Goal, ...], bool]],
     early at a *fixed point*: a decision whose goals are all reached without a single step
     (the world would not change again, the policy being a function of what it sees).
     """
-    world = _at_time(start, 0.0)
+    world = at_time(start, 0.0)
     decisions: list[tuple[Goal, ...]] = []
     informed: list[bool] = []
     held: list[int] = []
@@ -438,15 +433,14 @@ def run_episode(learner: Learner, teacher: Teacher, task: Task, seed: int | np.r
     -------
     EpisodeResult
     """
-    from ..teaching.loop import GoalFollower, LoopParams
+    from ..teaching.loop import GoalFollower, LoopParams, session_seeds
 
     wall0 = time.perf_counter()
     wp = world_params if world_params is not None else WorldParams()
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    s_layout, s_robot, s_camera = ss.spawn(3)
+    s_layout, s_robot, s_camera = session_seeds(seed)
     if world is None:
         world = initial(wp, np.random.default_rng(s_layout))
-    start = _at_time(world, 0.0)
+    start = at_time(world, 0.0)
     rng = np.random.default_rng(s_robot)
     camera = np.random.default_rng(s_camera) if (wp.camera_noise_mm or wp.camera_noise_rad) \
         else None

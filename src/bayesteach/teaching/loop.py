@@ -41,7 +41,7 @@ from ..world.physics import (
     STOP,
     WorldParams,
     WorldState,
-    _state,
+    at_time,
     initial,
     observe,
     transition,
@@ -50,7 +50,7 @@ from .actions import SELECTORS, Plan
 from .teachers import Teacher
 
 __all__ = ["GoalFollower", "LoopParams", "TeachingLoop", "Execution", "SimulationResult",
-           "StoreSink", "simulate"]
+           "StoreSink", "session_seeds", "simulate"]
 
 log = logging.getLogger(__name__)
 
@@ -132,7 +132,7 @@ class GoalFollower:
             replan = True
         if action is STOP and world.speed == 0.0 and world.turn_rate == 0.0:
             # at rest and told to stay: the physics would return the same world
-            return _at_time(world, t + wp.dt), replan
+            return at_time(world, t + wp.dt), replan
         return transition(world, action, wp), replan
 
 
@@ -247,7 +247,7 @@ class TeachingLoop:
         """
         lt = self.learned()
         world = self.start_world if from_start else self.world
-        world = _at_time(world, 0.0)
+        world = at_time(world, 0.0)
         events: list[Event] = [StateEvent(0.0, observe(world, self.world_params))]
         ref = target if target is not None else (
             Task(lt.mov, lt.wrt, lt.distance_mm) if lt.distance_mm is not None else None)
@@ -308,11 +308,6 @@ class StoreSink:
         self.store.append(self.session_id, event)
 
 
-def _at_time(w: WorldState, t: float) -> WorldState:
-    """The same (already valid) world at another time."""
-    return _state(w.robot, w.balls, w.held, w.released, w.speed, w.turn_rate, t)
-
-
 @dataclass
 class SimulationResult:
     truth: Task
@@ -346,6 +341,20 @@ class SimulationResult:
         }
 
 
+def session_seeds(
+    seed: int | np.random.SeedSequence,
+) -> tuple[np.random.SeedSequence, np.random.SeedSequence, np.random.SeedSequence]:
+    """The seeds of a session's room layout, robot (action selection) and camera, in that order.
+
+    ``SeedSequence(seed).spawn(3)``; a ``SeedSequence`` given as ``seed`` is spawned from
+    directly. :func:`simulate`, the baselines' episodes and the web page's rooms split their
+    seed this way, so one seed gives them the same random room.
+    """
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    s_layout, s_robot, s_camera = ss.spawn(3)
+    return s_layout, s_robot, s_camera
+
+
 def simulate(task: Task, teacher: Teacher, seed: int, *,
              world_params: WorldParams | None = None, world: WorldState | None = None,
              model: str = DEFAULT_MODEL, engine: str = "collapsed",
@@ -362,7 +371,7 @@ def simulate(task: Task, teacher: Teacher, seed: int, *,
 
     wall0 = time.perf_counter()
     wp = world_params if world_params is not None else WorldParams()
-    s_layout, s_robot, s_camera = np.random.SeedSequence(seed).spawn(3)
+    s_layout, s_robot, s_camera = session_seeds(seed)
     if world is None:
         world = initial(wp, np.random.default_rng(s_layout))
     camera = np.random.default_rng(s_camera) if (wp.camera_noise_mm or wp.camera_noise_rad) \

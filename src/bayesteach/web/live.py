@@ -36,6 +36,7 @@ from ..models import DEFAULT_MODEL, MODELS
 from ..replay import SignalReport
 from ..session import Event, Header
 from ..teaching import TEACHERS, StoreSink, Task, TeachingLoop
+from ..teaching.loop import session_seeds
 from ..teaching.teachers import Teacher
 from ..world.physics import WorldParams, initial, observe
 from .belief import belief_json, describe_learned, learned_json, reading_json
@@ -269,7 +270,7 @@ class LiveSession:
         return int(self._room_seeds.integers(2**31))
 
     def _new_room(self, seed: int, layout: str) -> None:
-        s_layout, _, _ = np.random.SeedSequence(seed).spawn(3)
+        s_layout, _, _ = session_seeds(seed)
         if layout == "paper":
             start = initial(self.wp, None, robot=list(PAPER_ROBOT),
                             balls=[list(b) for b in PAPER_BALLS])
@@ -281,7 +282,7 @@ class LiveSession:
     def _begin(self, mode: str, teacher: str | None = None, task: Task | None = None) -> None:
         """Start a teaching session in the current room's start layout."""
         seed = self.room_seed
-        _, s_robot, s_camera = np.random.SeedSequence(seed).spawn(3)
+        _, s_robot, s_camera = session_seeds(seed)
         wp = self.wp
         camera = (np.random.default_rng(s_camera)
                   if (wp.camera_noise_mm or wp.camera_noise_rad) else None)

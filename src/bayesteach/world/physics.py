@@ -65,6 +65,7 @@ __all__ = [
     "Action",
     "WorldParams",
     "WorldState",
+    "at_time",
     "bearings",
     "distances",
     "initial",
@@ -273,6 +274,11 @@ def _state(robot, balls, held, released, speed, turn_rate, t) -> WorldState:
     set_(s, "turn_rate", turn_rate)
     set_(s, "t", t)
     return s
+
+
+def at_time(w: WorldState, t: float) -> WorldState:
+    """The same (already valid) world ``w`` at another time ``t`` (s)."""
+    return _state(w.robot, w.balls, w.held, w.released, w.speed, w.turn_rate, t)
 
 
 # --------------------------------------------------------------------------------------
