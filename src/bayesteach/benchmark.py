@@ -385,7 +385,7 @@ def session_breakdown(model: str, seed: int) -> tuple[Any, float, dict[str, list
     ``Engine.update`` (one per press), the per-press posterior summary (``signal_report``),
     the selector's ``select`` (one per decision), building the model (``make_model``), the
     execution of the learned task after teaching, and the rest of the loop. The wrappers
-    add about a microsecond per call, so the instrumented wall time is a little longer than
+    add a call's overhead to each, so the instrumented wall time is a little longer than
     the plain run's.
     """
     from .inference.base import Engine

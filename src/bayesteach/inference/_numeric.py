@@ -1,8 +1,9 @@
 """Lean log-space reductions for the engines' hot paths.
 
-``scipy.special.logsumexp`` costs ~200 µs per call in dispatch alone (array-API machinery),
-more than a whole collapsed update should take; these do the same arithmetic with plain
-NumPy: shift by the maximum (0 where a slice is all ``-inf``), exponentiate once, sum, log.
+``scipy.special.logsumexp`` spends more per call in dispatch alone (array-API machinery)
+than a whole collapsed update should take (BENCHMARKS.md, "Update latency"); these do the
+same arithmetic with plain NumPy: shift by the maximum (0 where a slice is all ``-inf``),
+exponentiate once, sum, log.
 The result is the same to the last bit for any slice that contains its own maximum.
 """
 

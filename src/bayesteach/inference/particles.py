@@ -54,7 +54,7 @@ Rao-Blackwellised variant (``rao_blackwellised=True``)
     majority's merge keys: it fails the paper session (20/20 seeds at every N) and, on the
     three test sessions below, rejects a signal the exact engine accepts in 5 runs of 15.
 
-Measured (2-core machine shared with other jobs)
+Measured
     TV to the exact (collapsed) posterior: the largest of the Mov, WRT and latest-type
     marginals at each accepted signal, on the three sessions of tests/test_particles.py
     (8 accepted, 4 rejected signals each) x 5 filter seeds; "false reject" counts runs that
@@ -63,24 +63,20 @@ Measured (2-core machine shared with other jobs)
 
     ::
 
-        variant             N       TV mean  TV worst  false rejects  paper wrong  ms at n=10 / 1000
+        variant             N       TV mean  TV worst  false rejects  paper wrong
         default            1,000    0.0055   0.050      0/15           9/20
-        default            2,000    0.0048   0.049      0/15           4/20        0.22 / 0.29
+        default            2,000    0.0048   0.049      0/15           4/20
         default            5,000    0.0032   0.033      0/15           0/20
-        default           20,000    0.0015   0.017      0/15           0/20        0.95 / 0.99
-        Rao-Blackwellised  2,000    0.0020*   --        5/15          20/20        0.45 / 0.54
-        Rao-Blackwellised 20,000    0.0009*   --        5/15          20/20        3.35 / 3.28
-        SIR                2,000     --       --       10/15          20/20        0.17 / 0.23
-        SIR               20,000     --       --        9/15          20/20        0.57 / 0.67
+        default           20,000    0.0015   0.017      0/15           0/20
+        Rao-Blackwellised  2,000    0.0020*   --        5/15          20/20
+        Rao-Blackwellised 20,000    0.0009*   --        5/15          20/20
+        SIR                2,000     --       --       10/15          20/20
+        SIR               20,000     --       --        9/15          20/20
         (* over the runs without a false reject)
 
-    Latency: median of 21 updates after n signals, best of 5 runs, on a long session where
-    every particle is absorbed (ball 1 held near ball 2; n = 100 equals n = 10 to 5 %); with
-    2/3 of the particles open (the robot wandering, holding nothing) the default takes
-    0.30 / 0.36 ms (N = 2,000) and 1.52 / 1.60 ms (N = 20,000) at n = 10 / 1000, and 8.9 ms at
-    N = 100,000. The collapsed engine takes 0.1-0.2 ms. Hence the default: the plain filter
-    with ``balance_static``: as accurate as the Rao-Blackwellised one per unit time where both
-    work, and the only one that gets the paper's session right.
+    Update latency of every engine: BENCHMARKS.md ("Update latency"). Hence the default: the
+    plain filter with ``balance_static``: as accurate as the Rao-Blackwellised one per unit
+    time where both work, and the only one that gets the paper's session right.
 
 Type histories: a pruned genealogy
     Each signal appends one generation of ``N`` nodes and, when the previous signal
@@ -121,7 +117,7 @@ def _ess_and_weights(log_w: np.ndarray) -> tuple[float, np.ndarray]:
     """Kish's ESS of ``log_w : (N,)`` and the weights ``w = exp(log_w - max)`` it used.
 
     One exponential pass, and no BLAS: OpenBLAS's threaded ``ddot`` was measured to stall
-    ~8 ms per call on this 2-core machine under load. Weights below ``1e-150`` of the largest
+    for milliseconds per call on a loaded machine. Weights below ``1e-150`` of the largest
     are left out of ``sum w**2``: their squares (< 1e-300) cannot change a sum that contains 1,
     and squaring them would produce subnormal numbers, which cost the CPU 10-50x a normal
     multiply.

@@ -15,10 +15,10 @@ Concurrency. Each WebSocket has two coroutines on the server's event loop: a *cl
 every 1/25 s advances its world by the simulated time that passed (times the speed) and
 sends a ``frame``, and a *reader* that carries out the tab's requests. They share an
 :class:`asyncio.Lock`, so requests and frames never interleave inside a step. The work
-itself (physics steps, a press's inference and re-planning: 20-60 ms with the ``progress``
-model and its ``info`` selector, the belief panels, executing the learned task) runs in
-worker threads (``asyncio.to_thread``), so one tab's press never stalls the frames of the
-others; the event loop only encodes and sends. Store writes go through one writer thread
+itself (physics steps, a press's inference and re-planning, the belief panels, executing the
+learned task; their costs: BENCHMARKS.md, "Progress model") runs in worker threads
+(``asyncio.to_thread``), so one tab's press never stalls the frames of the others; the event
+loop only encodes and sends. Store writes go through one writer thread
 (:class:`~bayesteach.web.live.EventWriter`).
 
 The application's only shared mutable state is its :class:`SessionRegistry`.

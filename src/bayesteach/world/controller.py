@@ -44,9 +44,8 @@ how it backs off after a release). There is no path planner: a ball can still be
 and in a cramped corner the robot can stall, so :func:`execute` has a timeout. Measured
 on 150 random layouts x 15 chained random goals (2,250 goals, 60 s timeout each): all
 reached in the 3 m room (the slowest in 17.4 s); 3 timeouts with camera noise (3 mm,
-0.01 rad), 2 with five balls, 8 in a 1.5 m room. A decision (:func:`plan`) takes about
-60 us, so controller and physics together simulate about 12,000 steps (10 minutes of
-robot time) per second on one core.
+0.01 rad), 2 with five balls, 8 in a 1.5 m room. Throughput of controller and physics
+together: BENCHMARKS.md ("Simulator").
 """
 
 from __future__ import annotations

@@ -44,9 +44,9 @@ way the robot moves by more than ``max_speed * dt`` in one step).
 
 Speed
 -----
-Measured on one core (B = 3, Python 3.11, NumPy 2.4): about 50,000 steps/s driving or
-carrying in the 3 m room, about 11,000 steps/s in a 0.6 m room where balls are pushed and
-jammed almost every step (``tests/world/test_physics.py::test_throughput`` logs both).
+BENCHMARKS.md ("Simulator"); ``tests/world/test_physics.py::test_throughput`` logs the steps
+per second driving or carrying in the 3 m room and in a 0.6 m room where balls are pushed
+and jammed almost every step.
 """
 
 from __future__ import annotations
