@@ -55,7 +55,9 @@ BELIEF_EVERY_S = 1.0
 SessionId = Path(ge=1, le=2**63 - 1, description="a session's id in the store")
 
 
-class TaskModel(BaseModel):
+class TaskJson(BaseModel):
+    """The true task in a stored session's ``meta["task"]`` (JSON, not an inference model)."""
+
     mov: int
     wrt: int
     distance_mm: float
@@ -71,7 +73,7 @@ class SessionSummary(BaseModel):
     duration_s: float
     ended: bool
     teacher: str | None = None
-    task: TaskModel | None = None
+    task: TaskJson | None = None
     meta: dict[str, Any]
 
 
@@ -142,7 +144,7 @@ def list_sessions(request: Request) -> list[SessionSummary]:
         out.append(SessionSummary(
             id=info.id, created=info.created, source=info.source, n_signals=info.n_signals,
             duration_s=info.duration_s, ended=info.ended, teacher=info.meta.get("teacher"),
-            task=TaskModel(**task) if isinstance(task, dict) and set(task) == {
+            task=TaskJson(**task) if isinstance(task, dict) and set(task) == {
                 "mov", "wrt", "distance_mm"} else None,
             meta=info.meta))
     return out
