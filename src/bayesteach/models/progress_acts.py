@@ -206,12 +206,18 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
     # (the mode would go back to where the last press came, every time)
     values, p_sep = model.separation_curve(posterior, lt.mov, lt.wrt)
     median = float(values[min(np.searchsorted(np.cumsum(p_sep), 0.5), values.size - 1)])
+    # already there: staying is one candidate among others, not acting anything out (with
+    # the bonus, the robot would park at the target and never test what is still unsure)
     if lt.mov >= 1 and held != lt.mov:
         out.append(capture(snap, t0, lt.mov, k, exploit=True))
     elif lt.mov >= 1:
-        out.append(carry(snap, t0, lt.wrt, median, k, exploit=True))
+        now = float(np.hypot(*(snap.balls[lt.mov - 1] - snap.balls[lt.wrt - 1])))
+        out.append(carry(snap, t0, lt.wrt, median, k,
+                         exploit=abs(now - median) > k.sweep_step_mm / 2))
     elif held == 0:
-        out.append(approach(snap, t0, lt.wrt, median, k, exploit=True))
+        now = float(np.hypot(*(snap.balls[lt.wrt - 1] - snap.robot[:2])))
+        out.append(approach(snap, t0, lt.wrt, median, k,
+                            exploit=abs(now - median) > k.sweep_step_mm / 2))
     # probes
     if held == 0:
         for j in range(1, b + 1):

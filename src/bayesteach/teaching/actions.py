@@ -146,10 +146,12 @@ class InfoSelector:
         lt = model.learned_task(posterior, context)
         if lt.confident:
             show = next((b for b in options if b.exploit), None)
-            if show is not None:
-                return Plan(goals=show.goals, label=f"showing: {show.label}",
-                            wait_s=max(show.wait_s, 4.0), showing=True,
-                            speed_limit=show.speed_mm_s)
+            if show is None:     # already doing it: hold it for the teacher to confirm
+                return Plan(goals=(), label=f"showing: {model.describe(lt)}", wait_s=4.0,
+                            showing=True)
+            return Plan(goals=show.goals, label=f"showing: {show.label}",
+                        wait_s=max(show.wait_s, 4.0), showing=True,
+                        speed_limit=show.speed_mm_s)
         w = posterior.static_probs()
         task = model.task_index
         scores = []
