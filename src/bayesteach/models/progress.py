@@ -69,9 +69,9 @@ class ProgressParams:
     style_weights: tuple[tuple[float, ...], ...] = (
         (0.6, 0.8, 0.9, 0.95), (0.0, 0.0, 0.9, 0.95), (0.0, 0.0, 0.0, 0.95))
     style_prior: tuple[float, ...] = (0.55, 0.25, 0.2)
-    delay_median_s: tuple[float, ...] = (0.45, 1.0)
+    delay_median_s: tuple[float, ...] = (0.35, 0.9)
     delay_prior: tuple[float, ...] = (0.65, 0.35)
-    delay_sigma: float = 0.45
+    delay_sigma: float = 0.5
     delay_min_s: float = 0.1
     delay_max_s: float = 4.0
     # section 3: occasions
@@ -444,7 +444,11 @@ class Progress:
                               self.delay_cdf(t - occ_t) - self.delay_cdf(t0 - occ_t))
             log_f = -self._integral(cdf, t - t0)
             mem, occ = self.detect(context.memory, f, t, t - t0)
-        return WatchStep(log_f=log_f, t=t, features=f, memory=mem, found=Occasions.of(t, occ))
+        # [choice] what is seen at this state happened somewhere since the last one: on
+        # average half-way, which is when the teacher's reaction delay starts
+        t_occ = t if context.t is None else 0.5 * (context.t + t)
+        return WatchStep(log_f=log_f, t=t, features=f, memory=mem,
+                         found=Occasions.of(t_occ, occ))
 
     def log_watch(self, step: WatchStep, static: np.ndarray, key: np.ndarray) -> np.ndarray:
         log_f = step.log_f
@@ -493,8 +497,8 @@ class Progress:
         if step.counted:
             context.last_press = step.t
             # the teacher's new reference: progress from here on is new ground
-            context.memory = replace(context.memory, q_best=context.memory.q.copy(),
-                                     a_best=context.memory.a.copy())
+            # (facing is not: turning to the right ball earns its reward once per stage)
+            context.memory = replace(context.memory, q_best=context.memory.q.copy())
         context.m += 1
 
     # ---- reading the posterior (sections 5-6) ---------------------------------------------
@@ -584,8 +588,8 @@ class Progress:
         t_prev = t0
         for t, snap in frames:
             mem, occ = self.detect(mem, Features.of(snap), t, t - t_prev, tasks)
+            recent = recent.plus(Occasions.of(0.5 * (t_prev + t), occ))
             t_prev = t
-            recent = recent.plus(Occasions.of(t, occ))
         mass = self._rates(recent, self.delay_cdf(t_end - recent.t)
                            - self.delay_cdf(t0 - recent.t))
         log_sil = -self._integral(mass, t_end - t0)
