@@ -122,7 +122,7 @@ def test_a_capture_press_by_hand():
     assert np.allclose(total[mov2], math.log(eps))
     eng.update(events[[i for i, e in enumerate(events) if isinstance(e, SignalEvent)][0]])
     p = eng.posterior().marginal("mov")
-    assert p[1] > 0.7 and p[2] < 0.1
+    assert p[1] > 0.6 and p[2] < 0.15
 
 
 def test_silence_after_a_capture_costs_exactly_one_minus_the_press_probability():

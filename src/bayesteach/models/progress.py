@@ -439,16 +439,19 @@ class Progress:
             if t < context.t:
                 raise ValueError(f"watched states must come in time order: {t} < {context.t}")
             t0 = context.t
-            occ_t = context.recent.t
-            cdf = self._rates(context.recent,
-                              self.delay_cdf(t - occ_t) - self.delay_cdf(t0 - occ_t))
-            log_f = -self._integral(cdf, t - t0)
             mem, occ = self.detect(context.memory, f, t, t - t0)
         # [choice] what is seen at this state happened somewhere since the last one: on
         # average half-way, which is when the teacher's reaction delay starts
         t_occ = t if context.t is None else 0.5 * (context.t + t)
-        return WatchStep(log_f=log_f, t=t, features=f, memory=mem,
-                         found=Occasions.of(t_occ, occ))
+        found = Occasions.of(t_occ, occ)
+        if context.t is not None:
+            # the rate over (t0, t]: earlier occasions, and the new ones from t_occ on (zero
+            # at the recording rate, where t - t_occ is below the shortest delay)
+            seen = context.recent.plus(found)
+            cdf = self._rates(seen, self.delay_cdf(t - seen.t)
+                              - self.delay_cdf(np.maximum(t0, seen.t) - seen.t))
+            log_f = -self._integral(cdf, t - t0)
+        return WatchStep(log_f=log_f, t=t, features=f, memory=mem, found=found)
 
     def log_watch(self, step: WatchStep, static: np.ndarray, key: np.ndarray) -> np.ndarray:
         log_f = step.log_f
