@@ -359,6 +359,13 @@ class Woodward2009:
             theta[rel] = truncnorm.rvs(-lim, lim, scale=p.attention_sigma_rad, random_state=rng)
         return Prediction(mov=mov, wrt=wrt, type=t, held=held, rel=rel, dist=dist, theta=theta)
 
+    def sample_goals(self, posterior: Posterior, context: Context, snap: Snapshot,
+                     rng: np.random.Generator) -> tuple:
+        """Goals, label and prediction for the ``sample`` selector (woodward2009_acts.py)."""
+        from .woodward2009_acts import sample_goals
+
+        return sample_goals(self, posterior, context, snap, rng)
+
     # ---- the learned task -----------------------------------------------------------------
     def learned_task(self, posterior: Posterior, context: Context) -> LearnedTask:
         """Mov*, WRT* the most probable pair; d* the final-weighted mean separation.

@@ -1,6 +1,7 @@
 """Teaching: simulated teachers, the robot's action selection, and the teaching loop."""
 
-from .actions import SELECTORS, Plan, goals_for
+from ..models.woodward2009_acts import goals_for
+from .actions import SELECTORS, Plan
 from .loop import (
     Execution,
     LoopParams,

@@ -5,7 +5,8 @@ for the robot until its next decision. Selectors are picked by name from :data:`
 
 ``sample``
     the paper's (VI.J; model.md "Action selection"): sample a hypothesis and the next signal
-    from the posterior, drive the world there. Needs a model with ``sample_next``.
+    from the posterior, drive the world there. Needs a model with ``sample_goals``
+    (woodward2009: ``models/woodward2009_acts.py``).
 ``info``
     the most expected information per second about the task (docs/progress-model.md,
     section 7): the model proposes candidate behaviours and, for each, the probability of a
@@ -23,13 +24,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..inference import Posterior
-from ..inference.enumerate import first_occurrence_key
-from ..models.woodward2009 import ATTENTION, DISTANCE, FINAL, Prediction
 from ..registry import Registry
 from ..snapshot import Snapshot
-from ..world.controller import Approach, Face, Goal, Hold
+from ..world.controller import Goal
 
-__all__ = ["InfoSelector", "Plan", "Selector", "SampleSelector", "SELECTORS", "goals_for",
+__all__ = ["InfoSelector", "Plan", "Selector", "SampleSelector", "SELECTORS",
            "press_information"]
 
 
@@ -40,7 +39,7 @@ class Plan:
     goals: tuple[Goal, ...]
     label: str                   # what the robot is doing, in words (logs, the page)
     wait_s: float | None = None  # hold this long after the last goal (None: the loop's)
-    prediction: Prediction | None = None  # sample: the sampled next signal aimed for
+    prediction: Any = None       # sample: the sampled next signal aimed for
     showing: bool = False        # acting out a task the model is confident of
     horizon_s: float | None = None  # re-plan after this long even if the goals run on
     speed_limit: float | None = None  # drive no faster (mm/s); None: the robot's top speed
@@ -54,25 +53,6 @@ class Selector(Protocol):
         """A plan for the world seen in ``snap``."""
 
 
-def goals_for(pred: Prediction, snap: Snapshot) -> tuple[Goal, ...]:
-    """Controller goals that make the world match a sampled next signal (VI.J).
-
-    Pick up or put down balls to match ``H``; then face ``rel`` on attention, approach
-    ``rel`` to the sampled ``D(rel)`` on distance, and on final hold Mov at the sampled
-    ``D(WRT)`` from WRT (the robot's centre; the model measures D from the robot).
-    """
-    goals: list[Goal] = []
-    if pred.held != snap.held:
-        goals.append(Hold(pred.held))
-    if pred.type == ATTENTION and pred.rel >= 1:
-        goals.append(Face(pred.rel))
-    elif pred.type == DISTANCE and pred.rel >= 1:
-        goals.append(Approach(pred.rel, float(pred.dist[pred.rel])))
-    elif pred.type == FINAL:
-        goals.append(Approach(pred.wrt, float(pred.dist[pred.wrt])))
-    return tuple(goals)
-
-
 class SampleSelector:
     """The paper's selector: sample (Mov, WRT, T^i) from the posterior, then the next signal.
 
@@ -84,11 +64,8 @@ class SampleSelector:
 
     def select(self, posterior: Posterior, model: Any, context: Any, snap: Snapshot,
                rng: np.random.Generator) -> Plan:
-        smp = posterior.sample(rng, 1)
-        static = int(smp.static[0])
-        key = int(first_occurrence_key(smp.types, model.absorbing_type)[0])
-        pred = model.sample_next(static, key, context, rng)
-        return Plan(goals=goals_for(pred, snap), label=pred.type_name, prediction=pred)
+        goals, label, pred = model.sample_goals(posterior, context, snap, rng)
+        return Plan(goals=goals, label=label, prediction=pred)
 
 
 def binary_entropy(p: np.ndarray) -> np.ndarray:
