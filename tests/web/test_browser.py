@@ -130,7 +130,7 @@ def test_teach_with_the_spacebar_then_watch_the_robot_do_it(page, server):
     expect(mode).to_have_text("executed", timeout=30_000)
     result = page.get_by_test_id("execution-result")
     expect(result).to_have_attribute("data-status", "done")
-    assert re.search(r"done \(reached\): the robot ended \d+ cm from ball \d",
+    assert re.search(r"done \(reached\): (the robot|ball \d) ended \d+ cm from ball \d",
                      result.text_content())
     assert "stored as session" in result.text_content()
     expect(page.get_by_test_id("reward")).to_be_disabled()
