@@ -950,7 +950,8 @@ def _teachers_text(cfg: dict[str, Any]) -> str:
 
 def write_report(result: dict[str, Any], path: Path, *, figure_dir: Path | None = None,
                  tuning: dict[str, Any] | None = None) -> list[Path]:
-    """Write ``EVALUATION.md`` (and ``docs/eval_curves.png`` next to it); the files written."""
+    """Write ``EVALUATION.md`` (and ``docs/eval_curves.png`` next to it; another report's
+    figure is named after the report); the files written."""
     path = Path(path)
     figure_dir = figure_dir if figure_dir is not None else path.parent / "docs"
     figure_dir.mkdir(parents=True, exist_ok=True)
@@ -974,7 +975,10 @@ def write_report(result: dict[str, Any], path: Path, *, figure_dir: Path | None 
         f"{meta.get('commit') or '?'}; {meta.get('episodes_run', len(records))} episodes in "
         f"{meta.get('wall_s', 0) / 60:.0f} min on {meta.get('workers', '?')} worker(s) "
         f"({meta.get('backend', 'local')}), Python {meta.get('python', '?')}.", width=92)
-    png = figure_dir / "eval_curves.png"
+    # one figure per report: EVALUATION.md's is eval_curves.png, another report's is named
+    # after it (EVALUATION-people.md: evaluation-people_curves.png)
+    png = figure_dir / ("eval_curves.png" if path.stem == "EVALUATION"
+                        else f"{path.stem.lower()}_curves.png")
     fig.savefig(png, dpi=100)
     rel = png.relative_to(path.parent) if png.is_relative_to(path.parent) else png
     limit = f"{cfg.get('max_teaching_s', 900.0):g} s"
