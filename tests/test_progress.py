@@ -250,3 +250,24 @@ def _features(s):
     from bayesteach.models.progress import Features
 
     return Features.of(s)
+
+
+def test_infer_table_shows_the_models_own_variables_and_press_types(tmp_path, capsys):
+    from bayesteach.cli import main
+    from bayesteach.session import write_session
+    from bayesteach.teaching import TEACHERS, Task, simulate
+    from bayesteach.teaching.loop import LoopParams
+
+    task = Task(1, 2, 305.0)
+    result = simulate(task, TEACHERS["shaping"](task, np.random.default_rng(0)), 0,
+                      model="progress", params=LoopParams(max_teaching_s=30))
+    path = tmp_path / "s.jsonl"
+    write_session(result.session, path)
+    assert main(["infer", str(path)]) == 0          # the recorded model: progress
+    out = capsys.readouterr().out.splitlines()
+    assert "P(sep)" in out[0] and "P(Mov)" in out[0]
+    assert out[1].split()[-9:] == ["mist", "face", "prog", "capt", "targ", "rep", "Mov", "WRT",
+                                   "sep"]
+    n = len(result.reports)
+    assert n >= 1 and len([ln for ln in out[2:] if ln.strip() and ln.split()[0].isdigit()]) == n
+    assert out[-1].startswith("learned: move ")

@@ -31,32 +31,52 @@ def _cols(d: dict[Any, float]) -> str:
     return " ".join(f"{v:5.3f}" for v in d.values())
 
 
+#: short column names of variables and press types in the infer table
+_SHORT = {"mov": "Mov", "wrt": "WRT", "separation": "sep", "attention": "attn",
+          "distance": "dist", "mistake": "mist", "facing": "face", "progress": "prog",
+          "capture": "capt", "target": "targ", "repeat": "rep"}
+#: variables with more values than this get "most probable value, its probability"
+_MAX_COLUMNS = 6
+
+
 def _print_table(report: Any, out: Any) -> None:
-    """One line per signal: marginals of Mov and WRT, the signal's type, entropies."""
+    """One line per signal: the task variables' marginals, the signal's type, entropies."""
+    model = report.posterior.model
     first = next((s for s in report.signals if s.accepted), None)
     if first is None:
         print("no signal was accepted", file=out)
     else:
-        mov = " ".join(f"{k:>5}" for k in first.marginals["mov"])
-        wrt = " ".join(f"{k:>5}" for k in first.marginals["wrt"])
-        w_mov, w_wrt = len(mov), len(wrt)
-        print(f"{'':>6} {'':>8}  {'P(Mov)':<{w_mov}}  {'P(WRT)':<{w_wrt}}  "
-              f"{'P(type of this signal)':<17}  {'entropy (bits)':>13}", file=out)
-        print(f"{'signal':>6} {'t (s)':>8}  {mov}  {wrt}  {'final':>5} {'attn':>5} "
-              f"{'dist':>5}  {'Mov':>6} {'WRT':>6}", file=out)
+        names = [n for n in getattr(model, "task_names", model.static_names)
+                 if n in first.marginals]
+        wide = {n: len(first.marginals[n]) > _MAX_COLUMNS for n in names}
+
+        def block(n: str, m: dict | None = None) -> str:
+            if m is None:        # the header: the values
+                return ("  best   p" if wide[n] else
+                        " ".join(f"{k:>5}" for k in first.marginals[n]))
+            if wide[n]:
+                k = max(m, key=m.get)
+                return f"{k:>6} {m[k]:5.3f}"[-len(block(n)):].rjust(len(block(n)))
+            return _cols(m)
+
+        head = "  ".join(f"{'P(' + _SHORT.get(n, n) + ')':<{len(block(n))}}" for n in names)
+        types = " ".join(f"{_SHORT.get(t, t)[:5]:>5}" for t in model.type_names)
+        print(f"{'':>6} {'':>8}  {head}  {'P(type of this signal)':<{max(17, len(types))}}  "
+              f"{'entropy (bits)':>13}", file=out)
+        print(f"{'signal':>6} {'t (s)':>8}  {'  '.join(block(n) for n in names)}  {types}  "
+              f"{' '.join(f'{_SHORT.get(n, n):>6}' for n in names)}", file=out)
         for s in report.signals:
             if not s.accepted:
                 print(f"{s.signal:>6} {s.t:8.2f}  rejected: {s.reason}", file=out)
                 continue
-            print(f"{s.signal:>6} {s.t:8.2f}  {_cols(s.marginals['mov'])}  "
-                  f"{_cols(s.marginals['wrt'])}  {_cols(s.type)}  "
-                  f"{s.entropy_bits['mov']:6.3f} {s.entropy_bits['wrt']:6.3f}", file=out)
+            cols = "  ".join(block(n, s.marginals[n]) for n in names)
+            ent = " ".join(f"{s.entropy_bits[n]:6.3f}" for n in names)
+            print(f"{s.signal:>6} {s.t:8.2f}  {cols}  {_cols(s.type)}  {ent}", file=out)
     lt = report.learned
-    d = "an unknown distance" if lt.distance_mm is None else f"{lt.distance_mm:.0f} mm"
-    what = "the robot itself" if lt.mov == 0 else f"ball {lt.mov}"
-    print(f"\nlearned: move {what} to {d} from ball {lt.wrt}, "
-          f"{100 * lt.probability:.0f} % sure (P(Mov = {lt.mov}, WRT = {lt.wrt}) = "
-          f"{lt.probability:.3f})", file=out)
+    describe = getattr(model, "describe", None)
+    words = describe(lt) if describe is not None else f"move {lt.mov} to {lt.distance_mm}"
+    print(f"\nlearned: {words}, {100 * lt.probability:.0f} % sure "
+          f"(P(Mov = {lt.mov}, WRT = {lt.wrt}) = {lt.probability:.3f})", file=out)
 
 
 def _engine_options(args: argparse.Namespace) -> dict[str, Any]:
