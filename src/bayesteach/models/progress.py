@@ -513,9 +513,10 @@ class Progress:
     def learned_task(self, posterior: Posterior, context: Any = None) -> LearnedTask:
         """The task most probably right to within ``confident_within_mm`` (section 5).
 
-        The Bayes choice for "Mov, WRT right and the separation within w = 50 mm": the pair
-        and grid separation d maximising ``P(pair, |sep - d| <= w)``; the distance reported
-        is the posterior mean inside that window. ``probability`` is P(pair).
+        The most probable pair, then the grid separation d maximising
+        ``P(|sep - d| <= w | pair)`` with w = 50 mm (the success criterion's window); the
+        distance reported is the posterior mean inside that window. ``probability`` is
+        P(pair).
         """
         p = self.params
         pt = self.task_probs(posterior).reshape(self.n_pairs, -1)
@@ -526,7 +527,10 @@ class Progress:
         lo = np.clip(np.arange(n) - half, 0, n)
         hi = np.clip(np.arange(n) + half + 1, 0, n)
         window = c[:, hi] - c[:, lo]                                  # P(pair, |sep - d| <= w)
-        best, j = np.unravel_index(int(np.argmax(window)), window.shape)
+        # the most probable pair (what the bars show), then its best separation window; the
+        # joint argmax would name a less probable pair whose separation happens to be sharper
+        best = int(np.argmax(pair_p))
+        j = int(np.argmax(window[best]))
         others = np.delete(pair_p, best)
         runner = float(others.max()) if others.size else 0.0
         near = float(window[best, j] / pair_p[best])
