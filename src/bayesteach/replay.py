@@ -17,7 +17,7 @@ from .session import Session, SignalEvent, StateEvent
 
 __all__ = ["LEGACY_MODEL", "recorded_model",
            "SignalReport", "InferenceReport", "make_model", "make_engine", "infer_session",
-           "signal_report"]
+           "signal_report", "feed_session"]
 
 log = logging.getLogger(__name__)
 
@@ -104,6 +104,47 @@ def signal_report(index: int, t: float, engine: Engine) -> SignalReport:
     )
 
 
+def feed_session(
+    session: Session,
+    engine: Engine,
+    *,
+    on_state: Callable[[StateEvent], None] | None = None,
+    on_signal: Callable[[SignalReport], None] | None = None,
+) -> tuple[list[SignalReport], dict[str, int]]:
+    """Feed ``session``'s events to ``engine`` in file order, exactly as the live loop did.
+
+    Every ``state`` event is watched (the trajectory; models that read it), every signal of a
+    kind the model knows is an update, reported as rejected when its evidence is
+    inconsistent. ``on_state`` is called after each watched state, ``on_signal`` with each
+    report. Returns the reports and the count of skipped signals by kind.
+    """
+    known = getattr(engine.model, "signal_kinds", frozenset({"reward"}))
+    reports: list[SignalReport] = []
+    skipped: dict[str, int] = {}
+    for ev in session.events:
+        if isinstance(ev, StateEvent):
+            engine.watch(ev)
+            if on_state is not None:
+                on_state(ev)
+            continue
+        if not isinstance(ev, SignalEvent):
+            continue
+        if ev.kind not in known:
+            skipped[ev.kind] = skipped.get(ev.kind, 0) + 1
+            continue
+        index = len(reports) + 1
+        try:
+            engine.update(ev)
+        except InconsistentEvidence as exc:
+            rep = SignalReport(signal=index, t=ev.t, accepted=False, reason=str(exc))
+        else:
+            rep = signal_report(index, ev.t, engine)
+        reports.append(rep)
+        if on_signal is not None:
+            on_signal(rep)
+    return reports, skipped
+
+
 def infer_session(
     session: Session,
     model_name: str | None = None,
@@ -122,29 +163,7 @@ def infer_session(
         model_name = recorded_model(session)
     model = make_model(model_name, session.header.n_balls)
     engine = make_engine(engine_name, model, session.start, **(engine_options or {}))
-    known = getattr(model, "signal_kinds", frozenset({"reward"}))
-    reports: list[SignalReport] = []
-    skipped: dict[str, int] = {}
-    for ev in session.events:
-        if isinstance(ev, StateEvent):
-            # the watched trajectory, exactly as the live loop fed it (models that read it)
-            engine.watch(ev)
-            continue
-        if not isinstance(ev, SignalEvent):
-            continue
-        if ev.kind not in known:
-            skipped[ev.kind] = skipped.get(ev.kind, 0) + 1
-            continue
-        index = len(reports) + 1
-        try:
-            engine.update(ev)
-        except InconsistentEvidence as exc:
-            rep = SignalReport(signal=index, t=ev.t, accepted=False, reason=str(exc))
-        else:
-            rep = signal_report(index, ev.t, engine)
-        reports.append(rep)
-        if on_signal is not None:
-            on_signal(rep)
+    reports, skipped = feed_session(session, engine, on_signal=on_signal)
     for kind, n in skipped.items():
         log.warning("model %s ignores %d signal(s) of unknown kind %r", model_name, n, kind)
     post = engine.posterior()

@@ -28,16 +28,15 @@ from fastapi import APIRouter, HTTPException, Path, Request
 from fastapi.responses import Response
 from pydantic import BaseModel
 
-from ..inference import InconsistentEvidence
 from ..replay import (
     LEGACY_MODEL,
     SignalReport,
+    feed_session,
     make_engine,
     make_model,
     recorded_model,
-    signal_report,
 )
-from ..session import SessionFormatError, SignalEvent, StateEvent, session_lines
+from ..session import SessionFormatError, StateEvent, session_lines
 from ..store import Store, StoreError, UnknownSessionError
 from .belief import belief_json, learned_json, reading_json
 from .live import state_json
@@ -191,35 +190,26 @@ def replay_timeline(session: Any) -> dict[str, Any]:
     name = recorded_model(session)
     model = make_model(name, session.header.n_balls)
     engine = make_engine(str(meta.get("engine") or "collapsed"), model, session.start)
-    known = getattr(model, "signal_kinds", frozenset({"reward"}))
-    reports: list[SignalReport] = []
     readings: list[list[dict[str, Any]]] = []
     beliefs: list[dict[str, Any]] = []
+    n_reports = 0
 
     def snap(t: float) -> None:
-        beliefs.append({"t": t, "signal": len(reports),
+        beliefs.append({"t": t, "signal": n_reports,
                         "belief": belief_json(model, engine.posterior(), engine.context)})
 
-    t0 = session.events[0].t if session.events else 0.0
-    snap(t0)
-    for ev in session.events:
-        if isinstance(ev, StateEvent):
-            engine.watch(ev)
-            if ev.t - beliefs[-1]["t"] >= BELIEF_EVERY_S - 1e-9:
-                snap(ev.t)
-            continue
-        if not isinstance(ev, SignalEvent) or ev.kind not in known:
-            continue
-        index = len(reports) + 1
-        try:
-            engine.update(ev)
-        except InconsistentEvidence as exc:
-            rep = SignalReport(signal=index, t=ev.t, accepted=False, reason=str(exc))
-        else:
-            rep = signal_report(index, ev.t, engine)
-        reports.append(rep)
+    def on_state(ev: StateEvent) -> None:
+        if ev.t - beliefs[-1]["t"] >= BELIEF_EVERY_S - 1e-9:
+            snap(ev.t)
+
+    def on_signal(rep: SignalReport) -> None:
+        nonlocal n_reports
+        n_reports += 1
         readings.append(reading_json(rep.type if rep.accepted else None))
-        snap(ev.t)
+        snap(rep.t)
+
+    snap(session.events[0].t if session.events else 0.0)
+    reports, _ = feed_session(session, engine, on_state=on_state, on_signal=on_signal)
     post = engine.posterior()
     return {"model": name, "reports": reports, "readings": readings, "beliefs": beliefs,
             "learned": learned_json(model.learned_task(post, engine.context), model)}
