@@ -20,7 +20,8 @@ them; :func:`session_observations` makes one from a session file exactly as
     the :class:`~bayesteach.inference.TaskModel` protocol: attributes, shapes and dtypes of
     ``log_prior`` / ``log_open`` / ``log_absorbed`` / ``log_watch``, the same factor for a
     hypothesis whatever batch it comes in, a normalised prior, ``prepare`` and
-    ``prepare_watch`` leaving the context as it was (deep comparison), and the
+    ``prepare_watch`` leaving the context as it was (deep comparison), the same factors
+    for the keys kept after the optional ``retain_keys`` (protocol.py), and the
     :class:`~bayesteach.models.base.Readout` protocol when the model has it.
 :func:`check_engine`
     an engine against :class:`BruteForce`, the literal posterior written here from the
@@ -277,6 +278,11 @@ def check_model(model: Any, start: Any, observations: Iterable[tuple[str, Any]] 
     # which (static, merge key) can still hold mass: decides what an engine would accept
     alive = np.isfinite(prior)[:, None]                          # (S, m + 1)
     m = 0
+    # with the optional retain_keys hook: a twin context told, after each signal, to forget
+    # every third key; its factors for the keys it keeps must be those of the full context
+    retain = getattr(model, "retain_keys", None) if a is not None else None
+    thin = model.start(start) if retain is not None else None
+    thin_keys = np.empty(0, dtype=np.int64)
     for i, (kind, obs) in enumerate(observations):
         where = f"observation {i} ({kind}, signal {m + 1 if kind == SIGNAL else m})"
         before = copy.deepcopy(ctx)
@@ -299,11 +305,27 @@ def check_model(model: Any, start: Any, observations: Iterable[tuple[str, Any]] 
             assert np.array_equal(np.asarray(model.log_open(step, np.arange(n_s))), f_open), \
                 f"log_open at {where} gives different values on a second call"
             _assert_unchanged(again, ctx, f"log_open / log_absorbed at {where}")
+            thin_step = None
+            if retain is not None:
+                thin_step = model.prepare(thin, obs)
+                assert np.array_equal(np.asarray(model.log_open(thin_step, np.arange(n_s))),
+                                      f_open), f"log_open at {where} after retain_keys differs"
+                if thin_keys.size:
+                    got = np.asarray(model.log_absorbed(thin_step, np.arange(n_s)[:, None],
+                                                        thin_keys[None, :]))
+                    assert np.array_equal(got, f_abs[:, thin_keys - 1]), \
+                        f"log_absorbed at {where}: a key kept by retain_keys has other factors"
             if not new.any():
                 continue  # inconsistent evidence: an engine rejects it, the context stays
             assert model.accept(ctx, step) is None, f"accept at {where} must return None"
             alive = new if a is not None else new[:, :1]
             m += 1
+            if retain is not None:
+                model.accept(thin, thin_step)
+                thin_keys = np.r_[thin_keys, m]
+                # forget keys 2, 5, 8, ... one signal late: from the middle of the kept ones
+                thin_keys = thin_keys[(thin_keys % 3 != 2) | (thin_keys == m)]
+                retain(thin, thin_keys)
         elif kind == WATCH:
             if not watches:
                 continue
@@ -320,6 +342,8 @@ def check_model(model: Any, start: Any, observations: Iterable[tuple[str, Any]] 
             assert model.accept_watch(ctx, step) is None, \
                 f"accept_watch at {where} must return None"
             alive = new
+            if thin is not None:
+                model.accept_watch(thin, model.prepare_watch(thin, obs))
         else:
             raise ValueError(f"observation {i}: kind must be {SIGNAL!r} or {WATCH!r}, "
                              f"got {kind!r}")

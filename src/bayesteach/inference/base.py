@@ -87,6 +87,17 @@ class Engine(ABC):
         self.model.accept(self.context, step)
         self.n_signals += 1
         self.log_evidence += log_norm
+        retain = getattr(self.model, "retain_keys", None)
+        if retain is not None:
+            keys = self._retained_keys()
+            if keys is not None:
+                retain(self.context, keys)
+
+    def _retained_keys(self) -> np.ndarray | None:
+        """The merge keys ``>= 1`` this engine can still ask the model for, or None (every
+        key: the default). After each accepted signal they are passed to the model's optional
+        ``retain_keys`` hook (protocol.py, "Forgetting merge keys")."""
+        return None
 
     @abstractmethod
     def _propose(self, step: Any) -> tuple[Any, float]:

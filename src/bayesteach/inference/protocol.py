@@ -30,6 +30,18 @@ The model keeps what it needs of past accepted signals in a *context* that it cr
 look inside. ``prepare`` does all per-signal precomputation and must not change the context,
 so a rejected signal (inconsistent evidence) leaves no trace.
 
+**Forgetting merge keys (optional).** A model may define
+
+``retain_keys(context, keys)``
+    the engine will ask for no merge key ``1..m`` outside ``keys`` (an int array) again;
+    keys of later signals may still come. The model may then drop what it keeps for the
+    others (in place), so that ``prepare`` costs O(kept keys) rather than O(m). An engine
+    that never calls it must see the model behave exactly as before; an engine that calls
+    it must not ask for a dropped key afterwards. :class:`~bayesteach.inference.Engine`
+    calls it after each accepted signal with the keys the engine's own
+    :meth:`~bayesteach.inference.Engine._retained_keys` names (``collapsed``: the columns
+    it still holds; ``particles``: the keys its particles hold).
+
 **Trajectory evidence (optional).** A model may also read what happens *between* signals
 (the watched trajectory: e.g. the teacher stayed silent while the robot did something worth
 rewarding). Such evidence reweights hypotheses and adds no latent type. A model that takes

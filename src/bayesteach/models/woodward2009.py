@@ -168,8 +168,10 @@ class Features:
 class Context:
     """Accepted signals so far, as the model needs them (mutable; owned by one engine).
 
-    ``mean[:, f-1], m2[:, f-1]`` (one row per ball) are Welford running statistics of
-    ``D_k(j)`` over ``k = f..m``: the past final signals under merge key ``f``.
+    ``keys[:n_keys]`` are the merge keys the model still keeps, ascending: every key
+    ``1..m`` until an engine calls :meth:`Woodward2009.retain_keys`. ``mean[:, j], m2[:, j]``
+    (one row per ball) are Welford running statistics of ``D_k(j)`` over ``k = f..m``: the
+    past final signals under merge key ``f = keys[j]``.
     ``pair_sep[k-1, s]`` is ``dist_k(Mov_s, WRT_s)``, for the learned separation.
     """
 
@@ -178,14 +180,39 @@ class Context:
     mean: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     m2: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     pair_sep: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
-    _inv: np.ndarray = field(default_factory=lambda: 1.0 / np.arange(1, 18))
+    keys: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    n_keys: int = 0
 
-    def inv_count(self, m: int) -> np.ndarray:
-        """``(m,)`` view ``1 / (m - f + 2)`` for keys f = 1..m (count of finals incl. signal i)."""
-        inv = self._inv
-        if inv.size < m + 2:
-            inv = 1.0 / np.arange(1, m + 3)   # prepare must not change the context: no caching
-        return inv[m:0:-1]
+    @property
+    def kept_keys(self) -> np.ndarray:
+        """``(n_keys,)`` view of the kept merge keys, ascending."""
+        return self.keys[: self.n_keys]
+
+    def inv_count(self) -> np.ndarray:
+        """``(n_keys,)`` ``1 / (m - f + 2)`` for the kept keys f (count of finals incl. signal
+        i = m + 1); the same divisions, bit for bit, whichever keys are kept."""
+        return 1.0 / (self.m + 2 - self.kept_keys)
+
+    def slots(self, key: np.ndarray) -> np.ndarray:
+        """Positions of merge keys ``key`` (any shape) among the kept keys (:func:`_slots`)."""
+        return _slots(self.kept_keys, key)
+
+
+def _slots(kept: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """Positions of merge keys ``key`` (any int array) in the ascending ``kept : (n,)``.
+
+    Raises
+    ------
+    KeyError
+        For a key the model no longer keeps: an engine asked for a key it had said it would
+        not ask for again (:meth:`Woodward2009.retain_keys`).
+    """
+    key = np.asarray(key)
+    pos = np.searchsorted(kept, key)
+    if key.size and (kept.size == 0
+                     or not np.array_equal(kept[np.minimum(pos, kept.size - 1)], key)):
+        raise KeyError("merge key(s) the model no longer keeps (retain_keys dropped them)")
+    return pos
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,7 +222,10 @@ class Step:
     features: Features
     open: np.ndarray      # (S, 3) log factors for merge key 0
     hold_mov: np.ndarray  # (S,)  log [H_i = Mov]
-    absorbed: np.ndarray  # (m+1,) key-dependent part of the final factor, by key (0 unused)
+    keys: np.ndarray      # (n,) the kept merge keys, ascending (1..m until retain_keys)
+    absorbed: np.ndarray  # (n+1,) key-dependent part of the final factor: [0] unused (nan),
+    #                       [1 + j] for key keys[j]; by key itself while every key is kept
+    dense: bool           # keys == 1..m: absorbed[key] directly
 
 
 class Woodward2009:
@@ -247,7 +277,8 @@ class Woodward2009:
         self._check(observation)
         b, s = self.n_balls, self.static_values.shape[0]
         return Context(prev=Features.of(observation), mean=np.empty((b, 16)),
-                       m2=np.empty((b, 16)), pair_sep=np.empty((16, s)))
+                       m2=np.empty((b, 16)), pair_sep=np.empty((16, s)),
+                       keys=np.empty(16, dtype=np.int64))
 
     def prepare(self, context: Context, observation: Snapshot) -> Step:
         """Tables of every factor of signal ``i = m + 1`` (model.md, "Posterior").
@@ -305,40 +336,71 @@ class Woodward2009:
         open_[:, DISTANCE] = common + dist_gain[rel]
 
         # final after a first final at signal f: D(j) ~ N(mu_f(j), sigma_f(j)), n = m - f + 1,
-        # for every key f = 1..m at once; the Θ(j) stay uniform
-        m = context.m
-        var = (p.final_sigma0_mm**2 + context.m2[:, :m]) * context.inv_count(m)
-        absorbed = np.empty(m + 1)  # indexed by key; key 0 is not absorbed
+        # for every kept key f at once (every f = 1..m unless an engine called retain_keys:
+        # O(kept keys), not O(m)); the Θ(j) stay uniform
+        n, keys = context.n_keys, context.kept_keys
+        var = (p.final_sigma0_mm**2 + context.m2[:, :n]) * context.inv_count()
+        absorbed = np.empty(n + 1)  # [1 + j]: key keys[j]; [0] is not absorbed
         absorbed[0] = np.nan
-        absorbed[1:] = log_normal_above_zero_sum(cur.dist[1:, None], context.mean[:, :m], var)
+        absorbed[1:] = log_normal_above_zero_sum(cur.dist[1:, None], context.mean[:, :n], var)
         absorbed[1:] -= b * _LOG_2PI
-        return Step(features=cur, open=open_, hold_mov=hold_mov, absorbed=absorbed)
+        return Step(features=cur, open=open_, hold_mov=hold_mov, keys=keys.copy(),
+                    absorbed=absorbed, dense=n == context.m)
 
     def log_open(self, step: Step, static: np.ndarray) -> np.ndarray:
         return step.open[static]
 
     def log_absorbed(self, step: Step, static: np.ndarray, key: np.ndarray) -> np.ndarray:
         # p(T_i = final | T_{i-1} = final) = 1; H_i = Mov; Θ uniform; D from past finals
-        return step.hold_mov[static] + step.absorbed[key]
+        if step.dense:
+            return step.hold_mov[static] + step.absorbed[key]
+        return step.hold_mov[static] + step.absorbed[1 + _slots(step.keys, key)]
 
     def accept(self, context: Context, step: Step) -> None:
-        m, x = context.m, step.features.dist[1:, None]
+        m, n, x = context.m, context.n_keys, step.features.dist[1:, None]
         if m == context.pair_sep.shape[0]:
+            context.pair_sep = np.concatenate([context.pair_sep, np.empty_like(context.pair_sep)])
+        if n == context.keys.size:
             context.mean = np.concatenate([context.mean, np.empty_like(context.mean)], axis=1)
             context.m2 = np.concatenate([context.m2, np.empty_like(context.m2)], axis=1)
-            context.pair_sep = np.concatenate([context.pair_sep, np.empty_like(context.pair_sep)])
-        # Welford: every key f <= m gains D_{m+1}; key m+1 starts with it alone
-        mean, m2 = context.mean[:, :m], context.m2[:, :m]
+            context.keys = np.concatenate([context.keys, np.empty_like(context.keys)])
+        # Welford: every kept key f <= m gains D_{m+1}; key m+1 starts with it alone
+        mean, m2 = context.mean[:, :n], context.m2[:, :n]
         delta = x - mean
-        mean += delta * context.inv_count(m)   # counts after adding: m - f + 2
+        mean += delta * context.inv_count()   # counts after adding: m - f + 2
         m2 += delta * (x - mean)
-        context.mean[:, m] = x[:, 0]
-        context.m2[:, m] = 0.0
+        context.mean[:, n] = x[:, 0]
+        context.m2[:, n] = 0.0
+        context.keys[n] = m + 1
+        context.n_keys = n + 1
         context.pair_sep[m] = step.features.sep[self._mov, self._wrt]
         context.m = m + 1
         context.prev = step.features
-        if context._inv.size < context.m + 2:
-            context._inv = 1.0 / np.arange(1, 2 * context.m + 3)
+
+    def retain_keys(self, context: Context, keys: np.ndarray) -> None:
+        """Forget the statistics of every merge key not in ``keys`` (optional protocol hook).
+
+        The engine promises to ask for no other key ``1..m`` again (a key of a later signal
+        may still come); ``prepare`` and :meth:`accept` then cost O(kept keys) per signal,
+        not O(m). ``sample_next`` refuses a forgotten key. Engines that never call this
+        keep every key, exactly as before.
+
+        Parameters
+        ----------
+        context : Context
+            Changed in place.
+        keys : (k,) ndarray of int
+            Merge keys still in use (``>= 1``; 0, no final yet, needs no statistics).
+        """
+        n = context.n_keys
+        keep = np.isin(context.keys[:n], keys)
+        if keep.all():
+            return
+        k = int(keep.sum())
+        context.mean[:, :k] = context.mean[:, :n][:, keep]
+        context.m2[:, :k] = context.m2[:, :n][:, keep]
+        context.keys[:k] = context.keys[:n][keep]
+        context.n_keys = k
 
     # ---- prediction (action selection, VI.J) -------------------------------------------
     def sample_next(self, static: int, key: int, context: Context,
@@ -370,8 +432,9 @@ class Woodward2009:
         sigma = np.full(b, p.default_sigma_mm)
         if t == FINAL and key >= 1:
             n = context.m - key + 1
-            mu = context.mean[:, key - 1].copy()
-            sigma = np.sqrt((p.final_sigma0_mm**2 + context.m2[:, key - 1]) / (n + 1))
+            j = int(context.slots(np.array(key)))
+            mu = context.mean[:, j].copy()
+            sigma = np.sqrt((p.final_sigma0_mm**2 + context.m2[:, j]) / (n + 1))
         elif t == DISTANCE and rel >= 1:
             mu[rel - 1] = max(prev.dist[rel] - p.distance_step_mm, 0.0)
             sigma[rel - 1] = p.distance_sigma_mm
