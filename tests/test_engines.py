@@ -157,3 +157,34 @@ def test_collapsed_ten_thousand_signals_stay_finite():
     assert np.isfinite(f).all() and np.all(np.diff(f) >= -1e-12)
     task = model.learned_task(post, eng.context)
     assert task.mov == 1 and task.distance_mm is not None and np.isfinite(task.distance_mm)
+
+
+def test_pruned_collapsed_matches_enumerate_to_1e12_on_short_sessions():
+    """The collapsed engine drops merge keys more than PRUNE_NATS below the table's maximum
+    (collapsed.py, "Pruning"); on short random sessions that happens often, and the result
+    still equals naive enumeration to 1e-12 at every step (the hypothesis test above runs
+    the same default engine at 1e-9)."""
+    pruned_sessions = 0
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        n_balls = (2, 3, 4)[seed % 3]
+        model = Woodward2009(Woodward2009Params(n_balls=n_balls))
+        start, signals = random_session(rng, n_balls, 8)
+        pruned = False
+        for accepted, (pe, pc), (ee, ec) in _run_both(model, start, signals):
+            if not accepted or ee.n_signals == 0:
+                continue
+            pruned |= ec._keys.size < ec.n_signals
+            assert pe.log_evidence == pytest.approx(pc.log_evidence, rel=1e-12, abs=1e-12)
+            np.testing.assert_allclose(pe.static_probs(), pc.static_probs(), rtol=0, atol=1e-12)
+            np.testing.assert_allclose(pe.latest_type_probs(), pc.latest_type_probs(), rtol=0,
+                                       atol=1e-12)
+            np.testing.assert_allclose(pe.absorbing_probs(), pc.absorbing_probs(), rtol=0,
+                                       atol=1e-12)
+            s, _ = pe.most_probable_static()
+            np.testing.assert_allclose(pe.absorbing_probs(s), pc.absorbing_probs(s), rtol=0,
+                                       atol=1e-12)
+            for name in model.static_names:
+                assert pe.entropy(name) == pytest.approx(pc.entropy(name), abs=1e-12)
+        pruned_sessions += pruned
+    assert pruned_sessions >= 10            # the pruning is exercised, not assumed

@@ -1,12 +1,31 @@
 """Exact inference with hypotheses merged by their merge key (model.md, "Collapsing").
 
-State after ``m`` accepted signals: ``log_w`` of shape ``(S, m + 1)``, where column ``k`` holds
-the log posterior of (static hypothesis, first absorbing signal = k), column 0 meaning "none
-yet". Each update is O(S * m) time and memory, with no loop over hypotheses::
+State after ``m`` accepted signals: ``log_w`` of shape ``(S, 1 + n)``, where column 0 holds
+the log posterior of (static hypothesis, no absorbing signal yet) and column ``1 + j`` that of
+(static hypothesis, first absorbing signal = ``keys[j]``), ``keys`` ascending in ``1..m``.
+Each update is O(S * n) time and memory, with no loop over hypotheses::
 
     w'[s, 0]   = w[s, 0] * sum_{t != a} open_i[s, t]      # still open (attention/distance merged)
-    w'[s, k]   = w[s, k] * absorbed_i[s, k],  1 <= k <= m  # already final
+    w'[s, k]   = w[s, k] * absorbed_i[s, k],  k in keys   # already final
     w'[s, m+1] = w[s, 0] * open_i[s, a]                    # first final at this signal
+
+**Pruning.** Without it ``keys = 1..m`` and an update costs O(S m), a session O(S m^2).
+But the absorbing type's factors are sharp (woodward2009: the distances of every later
+final must stay near those of the first), so almost every class ``(s, key)`` soon falls
+far below the best one: on ``tests/sessions.py: wandering_session(2000)`` 53 of 2,001
+columns hold an entry within 745 nats of the table's maximum. A column ``key >= 1`` whose
+every entry is more than :data:`PRUNE_NATS` below the table's maximum is dropped after the
+update: each of its probabilities is then exactly 0.0 in float64 (``exp`` underflows), so
+no sum this posterior reports changes by more than the (subnormal) ``n S 2**-1074`` it
+held. Column 0 (the open class, from which every new key is born) is never dropped.
+
+This is an approximation in one case only: a dropped class can no longer *regain* mass.
+If later evidence were to lower every kept class by more than ~745 nats relative to it
+(so that it would again matter), the exact posterior would differ from this one.
+``prune_nats=None`` turns pruning off (exact, O(S m) per signal). A model with the
+optional ``retain_keys`` hook (protocol.py) is told the kept keys after each signal and
+may forget the others, so that its own ``prepare`` is O(n) too: with woodward2009 a replay
+is then linear in the number of signals.
 
 To sample full type histories (needed by action selection), the engine keeps each signal's
 open factors ``open_k[s, t]`` (O(S * T) per signal): given ``(s, key)`` the types before the
@@ -16,6 +35,8 @@ gives attention and distance equal prior mass, so nothing else differs between t
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -27,7 +48,12 @@ from .errors import InconsistentEvidence, MemoryCapExceeded
 from .posterior import Posterior, Samples
 from .protocol import TaskModel
 
-__all__ = ["CollapsedEngine"]
+__all__ = ["CollapsedEngine", "PRUNE_NATS"]
+
+#: float64's exp underflow, rounded up: ``exp(-x)`` is exactly 0.0 for ``x > 745.13``
+#: (below half the smallest subnormal, ``2**-1075``). A merge class more than this many nats
+#: below the table's maximum has probability exactly 0.0 once normalised (module docstring)
+PRUNE_NATS = 746.0
 
 
 class CollapsedEngine(Engine):
@@ -35,6 +61,8 @@ class CollapsedEngine(Engine):
 
     Only static hypotheses that are still possible keep a row: one ruled out (every entry
     ``-inf``, e.g. Mov = 0 once the robot holds a ball) stays impossible, so its row is dropped.
+    Only merge keys within :data:`PRUNE_NATS` of the table's maximum keep a column (module
+    docstring, "Pruning"): a dropped key has probability 0.
 
     Parameters
     ----------
@@ -45,17 +73,27 @@ class CollapsedEngine(Engine):
         open factors, ``8 S T`` bytes a signal, the old and new buffer while it grows, and
         the table) raises :class:`MemoryCapExceeded` and changes nothing. With the progress
         model (S = 28,674, T = 6: 1.4 MB a signal) that is 1,024 signals; with woodward2009
-        (S = 9) the table's O(S m) time per update comes long before it.
+        (S = 9, T = 3: 216 bytes a signal, and a pruned table) about 10 million.
+    prune_nats : float or None, default :data:`PRUNE_NATS`
+        Drop a merge-key column whose every entry is more than this many nats below the
+        table's maximum. ``None``: never (exact, O(S m) per update). Below the default the
+        dropped classes are not exactly 0 in float64: an approximation.
     """
 
     name = "collapsed"
 
     def __init__(self, model: TaskModel, start: Any, *,
-                 memory_cap_bytes: int = DEFAULT_MEMORY_CAP) -> None:
+                 memory_cap_bytes: int = DEFAULT_MEMORY_CAP,
+                 prune_nats: float | None = PRUNE_NATS) -> None:
         if isinstance(memory_cap_bytes, bool) or not isinstance(memory_cap_bytes, int) \
                 or memory_cap_bytes <= 0:
             raise ValueError(f"memory_cap_bytes must be a positive int, got {memory_cap_bytes!r}")
+        if prune_nats is not None and (
+                isinstance(prune_nats, bool) or not isinstance(prune_nats, numbers.Real)
+                or not math.isfinite(prune_nats) or prune_nats <= 0):
+            raise ValueError(f"prune_nats must be a positive number or None, got {prune_nats!r}")
         self.memory_cap_bytes = memory_cap_bytes
+        self.prune_nats = None if prune_nats is None else float(prune_nats)
         super().__init__(model, start)
         n_s = model.static_values.shape[0]
         self._live = np.arange(n_s)                                   # statics still possible
@@ -68,7 +106,7 @@ class CollapsedEngine(Engine):
         self._open = np.empty((first, n_s, len(model.type_names)))   # open_k, grows
         self._latest: np.ndarray | None = None
         self._latest_stale = False      # a watch moved the table since _latest was computed
-        self._keys = np.arange(1, 17)  # merge keys 1..m, reused across updates
+        self._keys = np.empty(0, dtype=np.int64)  # (n,) merge key of columns 1..n, ascending
         a = model.absorbing_type
         self._nonabs = np.array([t for t in range(len(model.type_names)) if t != a])
 
@@ -83,12 +121,12 @@ class CollapsedEngine(Engine):
 
     def bytes_for_next_update(self) -> int:
         """Peak bytes of the next update: the open-factor buffer (``8 S T`` bytes a signal;
-        old and new buffer together while it grows) and the ``(live, m + 2)`` table (one
-        column without an absorbing type) with its two temporaries."""
-        m, cap_now, per = self.n_signals, self._open.shape[0], self._open[0].nbytes
+        old and new buffer together while it grows) and the ``(live, n + 2)`` table (``n``
+        kept keys; one column without an absorbing type) with its two temporaries."""
+        cap_now, per = self._open.shape[0], self._open[0].nbytes
         new = self._next_capacity()
         held = per * (cap_now + (new if new != cap_now else 0))
-        columns = m + 2 if self.model.absorbing_type is not None else 1
+        columns = self._keys.size + 2 if self.model.absorbing_type is not None else 1
         return held + 3 * 8 * self._live.size * columns
 
     def _propose(self, step: Any) -> tuple[Any, float]:
@@ -99,20 +137,21 @@ class CollapsedEngine(Engine):
                 f"signal {self.n_signals + 1} ({self._open.shape[1]:,} hypotheses x "
                 f"{self.n_signals + 1:,} signals of kept factors)")
         model, a, m = self.model, self.model.absorbing_type, self.n_signals
-        log_w, live = self._log_w, self._live
+        log_w, live, keys = self._log_w, self._live, self._keys
         open_f = model.log_open(step, live)                          # (live, T)
         cand = log_w[:, :1] + open_f                                 # (live, T): from key 0
+        new_keys = keys
         if a is None:
             new = logsumexp(cand, axis=1)[:, None]
         else:
-            new = np.empty((live.size, m + 2))
+            n = keys.size
+            new = np.empty((live.size, n + 2))
             new[:, 0] = np.logaddexp.reduce(cand[:, self._nonabs], axis=1)
-            if m:
-                if self._keys.size < m:
-                    self._keys = np.arange(1, 2 * m + 1)
-                np.add(log_w[:, 1:], model.log_absorbed(step, live[:, None], self._keys[:m]),
-                       out=new[:, 1 : m + 1])
-            new[:, m + 1] = cand[:, a]
+            if n:
+                np.add(log_w[:, 1:], model.log_absorbed(step, live[:, None], keys),
+                       out=new[:, 1 : n + 1])
+            new[:, n + 1] = cand[:, a]
+            new_keys = np.append(keys, m + 1)
         row_top = new.max(axis=1)
         top = row_top.max()
         if not np.isfinite(top):
@@ -123,6 +162,13 @@ class CollapsedEngine(Engine):
         new_live = live
         if not keep.all():
             new, new_live = new[keep], live[keep]
+        if a is not None and self.prune_nats is not None:
+            # a key whose every entry is more than prune_nats below the maximum: probability
+            # exactly 0.0 once normalised (module docstring, "Pruning"); never column 0
+            dead = new[:, 1:].max(axis=0) < top - self.prune_nats
+            if dead.any():
+                new = new[:, np.r_[0, 1 + np.flatnonzero(~dead)]]
+                new_keys = new_keys[~dead]
         # normalise with one exponential pass over the table
         e = exp_below(new, top)
         total = e.sum()
@@ -132,10 +178,10 @@ class CollapsedEngine(Engine):
         latest = np.exp(cand - lse).sum(axis=0)
         if a is not None:
             latest[a] = e[:, 1:].sum() / total
-        return (new, new_live, open_f, latest), lse
+        return (new, new_live, new_keys, open_f, latest), lse
 
     def _commit(self, proposal: Any) -> None:
-        new, new_live, open_f, latest = proposal
+        new, new_live, new_keys, open_f, latest = proposal
         m = self.n_signals
         if m == self._open.shape[0]:
             # grow (doubling, within the cap: _propose checked bytes_for_next_update)
@@ -144,12 +190,19 @@ class CollapsedEngine(Engine):
         self._open[m].fill(-np.inf)
         self._open[m][self._live] = open_f
         self._log_w, self._live, self._latest = new, new_live, latest
+        self._keys = new_keys
         self._latest_stale = False
+
+    def _retained_keys(self) -> np.ndarray | None:
+        # the model may forget every other key (protocol.py, "Forgetting merge keys")
+        if self.prune_nats is None or self.model.absorbing_type is None:
+            return None
+        return self._keys
 
     def _propose_watch(self, step: Any) -> tuple[Any, float]:
         # w'[s, k] = w[s, k] * watch(s, k): a reweighting, the table keeps its shape
-        live, n_k = self._live, self._log_w.shape[1]
-        keys = np.arange(n_k) if self.model.absorbing_type is not None else np.zeros(1, int)
+        live = self._live
+        keys = np.r_[0, self._keys]                     # merge key of every column
         new = self._log_w + self.model.log_watch(step, live[:, None], keys[None, :])
         row_top = new.max(axis=1)
         top = row_top.max()
@@ -212,6 +265,7 @@ class _CollapsedPosterior(Posterior):
         super().__init__(engine.model, engine.n_signals, engine.log_evidence)
         # the engine replaces these arrays on update and only appends to _open: no copies needed
         self._log_w, self._live = engine._log_w, engine._live  # rows: the live statics
+        self._keys = engine._keys                     # merge key of columns 1.., ascending
         self._open = engine._open[: engine.n_signals]
         self._latest = engine._latest
         self._nonabs = engine._nonabs
@@ -227,25 +281,28 @@ class _CollapsedPosterior(Posterior):
         return self._latest.copy()
 
     def absorbing_probs(self, static: int | None = None) -> np.ndarray:
-        # P(T_k = a) = P(key in 1..k): cumulative over keys
+        # P(T_k = a) = P(key in 1..k): cumulative over keys (a pruned key has probability 0)
         if self.model.absorbing_type is None:
             return np.zeros(self.n_signals)
         if static is None:
-            p_key = np.exp(logsumexp(self._log_w, axis=0))
+            p_col = np.exp(logsumexp(self._log_w, axis=0))
         else:
             idx = np.flatnonzero(self._live == static)
             if idx.size == 0:
                 raise ValueError(f"static hypothesis {static} has probability zero")
             row = self._log_w[idx[0]]
-            p_key = np.exp(row - logsumexp(row))
-        return np.cumsum(p_key[1:])
+            p_col = np.exp(row - logsumexp(row))
+        p_key = np.zeros(self.n_signals)
+        p_key[self._keys - 1] = p_col[1:]
+        return np.cumsum(p_key)
 
     def sample(self, rng: np.random.Generator, size: int) -> Samples:
         m, n_k = self.n_signals, self._log_w.shape[1]
         p = np.exp(self._log_w).ravel()
         flat = rng.choice(p.size, size=size, p=p / p.sum())
-        row, key = np.divmod(flat, n_k)
+        row, col = np.divmod(flat, n_k)
         static = self._live[row]
+        key = np.r_[0, self._keys][col]
         types = np.empty((size, m), dtype=np.int8)
         if m:
             # open signals: independent categorical over non-absorbing types, per signal

@@ -84,12 +84,15 @@ Type histories: a pruned genealogy
     ``N <= 65,536``, else ``uint32``). Types take 2 bits per node, or nothing for nodes of the
     absorbing type when they are the large majority (only the others are listed), so an
     absorbed particle's history is free. An update therefore costs O(N) whatever ``m``:
-    resampling never copies histories. When the stored nodes double, nodes without living
-    descendant are dropped and the generations that every living particle shares move to a
-    ``trunk`` of 1 byte per signal (path storage, Jacob, Murray & Rubenthaler 2015).
-    ``Posterior.sample`` walks the tree back, one gather per stored generation. Measured after
-    1000 signals: 3-4 bytes per particle on the absorbed session, 258 bytes per particle (2
-    bits per open particle per signal) on the open one; N = 100,000: 0.4 MB and 24.5 MB.
+    resampling never copies histories (and the model's ``prepare`` is told, through its
+    optional ``retain_keys`` hook, the merge keys the particles still hold, so it need not
+    work for all ``m``: protocol.py, "Forgetting merge keys"). When the stored nodes
+    double, nodes without living descendant are dropped and the generations that every
+    living particle shares move to a ``trunk`` of 1 byte per signal (path storage, Jacob,
+    Murray & Rubenthaler 2015). ``Posterior.sample`` walks the tree back, one gather per
+    stored generation. Measured after 1000 signals: 3-4 bytes per particle on the absorbed
+    session, 258 bytes per particle (2 bits per open particle per signal) on the open one;
+    N = 100,000: 0.4 MB and 24.5 MB.
 """
 
 from __future__ import annotations
@@ -724,6 +727,13 @@ class ParticleEngine(Engine):
         self._latest = latest
         self._history.append(types, idx)
         self.n_resampled += idx is not None
+
+    def _retained_keys(self) -> np.ndarray | None:
+        # a particle's key only ever goes from 0 to a new signal's index, and resampling
+        # copies existing keys: no key that no particle holds is asked for again
+        if self.model.absorbing_type is None:
+            return None
+        return np.unique(self._key[self._key > 0])
 
     def _propose_watch(self, step: Any) -> tuple[Any, float]:
         # reweighting only: no type is drawn; resampling waits for the next signal
