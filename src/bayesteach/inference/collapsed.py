@@ -165,10 +165,10 @@ class CollapsedEngine(Engine):
         if a is not None and self.prune_nats is not None:
             # a key whose every entry is more than prune_nats below the maximum: probability
             # exactly 0.0 once normalised (module docstring, "Pruning"); never column 0
-            dead = new[:, 1:].max(axis=0) < top - self.prune_nats
-            if dead.any():
-                new = new[:, np.r_[0, 1 + np.flatnonzero(~dead)]]
-                new_keys = new_keys[~dead]
+            alive = new[:, 1:].max(axis=0) >= top - self.prune_nats
+            if not alive.all():
+                new = new[:, np.concatenate(([True], alive))]
+                new_keys = new_keys[alive]
         # normalise with one exponential pass over the table
         e = exp_below(new, top)
         total = e.sum()

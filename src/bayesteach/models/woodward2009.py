@@ -392,10 +392,13 @@ class Woodward2009:
         keys : (k,) ndarray of int
             Merge keys still in use (``>= 1``; 0, no final yet, needs no statistics).
         """
-        n = context.n_keys
-        keep = np.isin(context.keys[:n], keys)
-        if keep.all():
-            return
+        n, keys = context.n_keys, np.asarray(keys)
+        kept = context.keys[:n]
+        if n == 0 or (keys.size == n and np.array_equal(keys, kept)):
+            return                                      # the usual case: nothing dropped
+        keep = np.zeros(n, dtype=bool)
+        pos = np.minimum(np.searchsorted(kept, keys), n - 1)
+        keep[pos[kept[pos] == keys]] = True
         k = int(keep.sum())
         context.mean[:, :k] = context.mean[:, :n][:, keep]
         context.m2[:, :k] = context.m2[:, :n][:, keep]
