@@ -13,7 +13,12 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from bayesteach.inference import EnumerateEngine, InconsistentEvidence, MemoryCapExceeded
+from bayesteach.inference import (
+    EnumerateEngine,
+    InconsistentEvidence,
+    MemoryCapExceeded,
+    TypeHistoryNotKept,
+)
 from bayesteach.inference.collapsed import PRUNE_NATS, CollapsedEngine, _CollapsedPosterior
 from bayesteach.inference.enumerate import first_occurrence_key
 from bayesteach.inference.particles import ParticleEngine
@@ -343,3 +348,67 @@ def test_check_model_catches_a_retain_keys_that_loses_track():
     check_model(Woodward2009(), session.start, obs)
     with pytest.raises(AssertionError, match="a key kept by retain_keys has other factors"):
         check_model(Sloppy(), session.start, obs)
+
+
+# ---- collapsed without type histories: no per-signal memory (progress past 1,024 presses) -------
+def test_collapsed_without_type_history_holds_flat_memory_and_the_same_posterior():
+    """keep_type_history=False: progress runs past the cap that stops the default engine
+    (here 10 signals' worth), its memory does not grow with the signals, its posterior is
+    the default engine's bit for bit, and sampling types raises rather than guesses."""
+    model = make_model("progress", 3)
+    session = wandering_session(24)
+    per_signal = 8 * model.static_values.shape[0] * len(model.type_names)
+    lean = CollapsedEngine(model, session.start, memory_cap_bytes=10 * per_signal,
+                           keep_type_history=False)
+    full = CollapsedEngine(model, session.start)
+    needs = []
+    for ev in session.events:
+        for eng in (lean, full):
+            (eng.update if isinstance(ev, SignalEvent) else eng.watch)(ev)
+        if isinstance(ev, SignalEvent):
+            needs.append(lean.bytes_for_next_update())
+            a, b = lean.posterior(), full.posterior()
+            np.testing.assert_array_equal(a.static_log_probs(), b.static_log_probs())
+            np.testing.assert_array_equal(a.latest_type_probs(), b.latest_type_probs())
+            assert a.log_evidence == b.log_evidence
+    assert lean.n_signals == 24 > 10
+    assert len(set(needs)) == 1 and needs[0] < 2 * per_signal      # flat, one signal's worth
+    assert lean._open.shape[0] == 1 and full._open.shape[0] >= 24
+    with pytest.raises(TypeHistoryNotKept, match="keep_type_history=False"):
+        lean.posterior().sample(np.random.default_rng(0), 3)
+    full.posterior().sample(np.random.default_rng(0), 3)            # the default still can
+
+
+def test_collapsed_without_type_history_after_a_watch_and_pruning():
+    """woodward2009 with a watched factor: the latest type's marginal after a watch (the one
+    use of the latest open factors) is the default engine's, bit for bit."""
+
+    class Watching(Woodward2009):
+        def prepare_watch(self, context, observation):
+            return "w"
+
+        def log_watch(self, step, static, key):
+            return np.where(np.asarray(key) >= 1, -0.7, 0.0) + 0.01 * static
+
+        def accept_watch(self, context, step):
+            pass
+
+    model = Watching()
+    session = wandering_session(200)
+    lean = CollapsedEngine(model, session.start, keep_type_history=False)
+    full = CollapsedEngine(model, session.start)
+    for ev in session.events:
+        for eng in (lean, full):
+            (eng.update if isinstance(ev, SignalEvent) else eng.watch)(ev)
+        if lean.n_signals:
+            np.testing.assert_array_equal(lean.posterior().latest_type_probs(),
+                                          full.posterior().latest_type_probs())
+    assert lean._keys.size < lean.n_signals                  # pruned as well
+    with pytest.raises(TypeHistoryNotKept):
+        lean.posterior().sample(np.random.default_rng(0), 1)
+
+
+def test_keep_type_history_is_validated():
+    with pytest.raises(ValueError, match="keep_type_history must be a bool"):
+        CollapsedEngine(make_model("woodward2009", 3), wandering_session(1).start,
+                        keep_type_history=1)

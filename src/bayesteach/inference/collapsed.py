@@ -27,10 +27,15 @@ optional ``retain_keys`` hook (protocol.py) is told the kept keys after each sig
 may forget the others, so that its own ``prepare`` is O(n) too: with woodward2009 a replay
 is then linear in the number of signals.
 
-To sample full type histories (needed by action selection), the engine keeps each signal's
-open factors ``open_k[s, t]`` (O(S * T) per signal): given ``(s, key)`` the types before the
-key are independent, ``p(T_k = t) ∝ open_k[s, t]`` over non-absorbing ``t`` (the motion model
-gives attention and distance equal prior mass, so nothing else differs between them).
+To sample full type histories (needed by the paper's action selection, ``sample``), the
+engine keeps each signal's open factors ``open_k[s, t]`` (O(S * T) per signal): given
+``(s, key)`` the types before the key are independent, ``p(T_k = t) ∝ open_k[s, t]`` over
+non-absorbing ``t`` (the motion model gives attention and distance equal prior mass, so
+nothing else differs between them). Whoever builds the engine for a use that never samples
+type histories (``infer``, a selector that does not sample the posterior) passes
+``keep_type_history=False``: only the latest signal's open factors are kept (the latest
+type's marginal after a watch needs them), memory no longer grows by ``8 S T`` bytes a
+signal, and ``Posterior.sample`` raises :class:`~.errors.TypeHistoryNotKept`.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ import numpy as np
 from ._numeric import exp_below, logsumexp
 from .base import Engine
 from .enumerate import DEFAULT_MEMORY_CAP
-from .errors import InconsistentEvidence, MemoryCapExceeded
+from .errors import InconsistentEvidence, MemoryCapExceeded, TypeHistoryNotKept
 from .posterior import Posterior, Samples
 from .protocol import TaskModel
 
@@ -71,20 +76,27 @@ class CollapsedEngine(Engine):
     memory_cap_bytes : int, default 2 GiB (``enumerate.DEFAULT_MEMORY_CAP``)
         An update that would hold more than this (:meth:`bytes_for_next_update`: the kept
         open factors, ``8 S T`` bytes a signal, the old and new buffer while it grows, and
-        the table) raises :class:`MemoryCapExceeded` and changes nothing. With the progress
-        model (S = 28,674, T = 6: 1.4 MB a signal) that is 1,024 signals; with woodward2009
-        (S = 9, T = 3: 216 bytes a signal, and a pruned table) about 10 million.
+        the table) raises :class:`MemoryCapExceeded` and changes nothing. Keeping type
+        histories, the progress model (S = 28,674, T = 6: 1.4 MB a signal) reaches it at
+        1,024 signals, woodward2009 (S = 9, T = 3: 216 bytes a signal, and a pruned table)
+        after about 10 million. Without them progress holds 2.1 MB whatever the number of
+        signals (the ``(S, 1)`` table and one signal's factors): no cap is reached.
     prune_nats : float or None, default :data:`PRUNE_NATS`
         Drop a merge-key column whose every entry is more than this many nats below the
         table's maximum. ``None``: never (exact, O(S m) per update). Below the default the
         dropped classes are not exactly 0 in float64: an approximation.
+    keep_type_history : bool, default True
+        Keep every signal's open factors so that ``Posterior.sample`` can draw type
+        histories (module docstring). False: only the latest signal's; ``sample`` raises
+        :class:`~bayesteach.inference.TypeHistoryNotKept`.
     """
 
     name = "collapsed"
 
     def __init__(self, model: TaskModel, start: Any, *,
                  memory_cap_bytes: int = DEFAULT_MEMORY_CAP,
-                 prune_nats: float | None = PRUNE_NATS) -> None:
+                 prune_nats: float | None = PRUNE_NATS,
+                 keep_type_history: bool = True) -> None:
         if isinstance(memory_cap_bytes, bool) or not isinstance(memory_cap_bytes, int) \
                 or memory_cap_bytes <= 0:
             raise ValueError(f"memory_cap_bytes must be a positive int, got {memory_cap_bytes!r}")
@@ -92,7 +104,10 @@ class CollapsedEngine(Engine):
                 isinstance(prune_nats, bool) or not isinstance(prune_nats, numbers.Real)
                 or not math.isfinite(prune_nats) or prune_nats <= 0):
             raise ValueError(f"prune_nats must be a positive number or None, got {prune_nats!r}")
+        if not isinstance(keep_type_history, bool):
+            raise ValueError(f"keep_type_history must be a bool, got {keep_type_history!r}")
         self.memory_cap_bytes = memory_cap_bytes
+        self.keep_type_history = keep_type_history
         self.prune_nats = None if prune_nats is None else float(prune_nats)
         super().__init__(model, start)
         n_s = model.static_values.shape[0]
@@ -103,6 +118,8 @@ class CollapsedEngine(Engine):
             raise MemoryCapExceeded("collapsed", per_signal + 3 * 8 * n_s * 2,
                                     memory_cap_bytes, f"signal 1 ({n_s:,} hypotheses)")
         first = int(min(16, max(1, memory_cap_bytes // (2 * per_signal))))  # within the cap
+        if not keep_type_history:
+            first = 1                                                 # the latest signal's
         self._open = np.empty((first, n_s, len(model.type_names)))   # open_k, grows
         self._latest: np.ndarray | None = None
         self._latest_stale = False      # a watch moved the table since _latest was computed
@@ -114,7 +131,7 @@ class CollapsedEngine(Engine):
         """Signals the open-factor buffer holds after the next update: unchanged while there
         is room, else doubled, clipped so that old and new buffer fit the cap together."""
         m, cap_now = self.n_signals, self._open.shape[0]
-        if m < cap_now:
+        if m < cap_now or not self.keep_type_history:
             return cap_now
         fit = self.memory_cap_bytes // self._open[0].nbytes - cap_now
         return max(m + 1, min(2 * cap_now, fit))
@@ -132,10 +149,11 @@ class CollapsedEngine(Engine):
     def _propose(self, step: Any) -> tuple[Any, float]:
         need = self.bytes_for_next_update()
         if need > self.memory_cap_bytes:
+            kept = (f"{self.n_signals + 1:,} signals of kept factors"
+                    if self.keep_type_history else f"{self._keys.size + 2:,} merge keys")
             raise MemoryCapExceeded(
                 "collapsed", need, self.memory_cap_bytes,
-                f"signal {self.n_signals + 1} ({self._open.shape[1]:,} hypotheses x "
-                f"{self.n_signals + 1:,} signals of kept factors)")
+                f"signal {self.n_signals + 1} ({self._open.shape[1]:,} hypotheses x {kept})")
         model, a, m = self.model, self.model.absorbing_type, self.n_signals
         log_w, live, keys = self._log_w, self._live, self._keys
         open_f = model.log_open(step, live)                          # (live, T)
@@ -182,7 +200,7 @@ class CollapsedEngine(Engine):
 
     def _commit(self, proposal: Any) -> None:
         new, new_live, new_keys, open_f, latest = proposal
-        m = self.n_signals
+        m = self._slot(self.n_signals)
         if m == self._open.shape[0]:
             # grow (doubling, within the cap: _propose checked bytes_for_next_update)
             grow = self._next_capacity() - m
@@ -192,6 +210,10 @@ class CollapsedEngine(Engine):
         self._log_w, self._live, self._latest = new, new_live, latest
         self._keys = new_keys
         self._latest_stale = False
+
+    def _slot(self, k: int) -> int:
+        """Row of ``_open`` holding signal ``k + 1``'s open factors (0-based ``k``)."""
+        return k if self.keep_type_history else 0
 
     def _retained_keys(self) -> np.ndarray | None:
         # the model may forget every other key (protocol.py, "Forgetting merge keys")
@@ -234,7 +256,7 @@ class CollapsedEngine(Engine):
         if cached is not None and cached[0] == m:
             cond = cached[1]
         else:
-            f = self._open[m - 1][:, cols]                            # (S, T or T - 1)
+            f = self._open[self._slot(m - 1)][:, cols]                # (S, T or T - 1)
             top = f.max(axis=1, keepdims=True)
             top[~np.isfinite(top)] = 0.0
             cond = exp_below(f, top)
@@ -266,7 +288,8 @@ class _CollapsedPosterior(Posterior):
         # the engine replaces these arrays on update and only appends to _open: no copies needed
         self._log_w, self._live = engine._log_w, engine._live  # rows: the live statics
         self._keys = engine._keys                     # merge key of columns 1.., ascending
-        self._open = engine._open[: engine.n_signals]
+        # without type histories _open's one row is overwritten by the next signal: not held
+        self._open = engine._open[: engine.n_signals] if engine.keep_type_history else None
         self._latest = engine._latest
         self._nonabs = engine._nonabs
 
@@ -298,6 +321,8 @@ class _CollapsedPosterior(Posterior):
 
     def sample(self, rng: np.random.Generator, size: int) -> Samples:
         m, n_k = self.n_signals, self._log_w.shape[1]
+        if self._open is None and m:
+            raise TypeHistoryNotKept("collapsed")
         p = np.exp(self._log_w).ravel()
         flat = rng.choice(p.size, size=size, p=p / p.sum())
         row, col = np.divmod(flat, n_k)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["InconsistentEvidence", "MemoryCapExceeded"]
+__all__ = ["InconsistentEvidence", "MemoryCapExceeded", "TypeHistoryNotKept"]
 
 
 class InconsistentEvidence(ValueError):
@@ -29,3 +29,14 @@ class MemoryCapExceeded(MemoryError):
             f"{engine}: {what} needs about {needed_bytes / 2**30:.2f} GiB, over the memory cap of "
             f"{cap_bytes / 2**30:.2f} GiB (raise memory_cap_bytes{other})"
         )
+
+
+class TypeHistoryNotKept(ValueError):
+    """``Posterior.sample`` on an engine built not to keep what sampling type histories needs
+    (``collapsed`` with ``keep_type_history=False``)."""
+
+    def __init__(self, engine: str) -> None:
+        super().__init__(
+            f"{engine}: built with keep_type_history=False, it keeps no past signal's type "
+            "factors and cannot sample type histories (build it with keep_type_history=True "
+            "for an action selector that samples the posterior)")
