@@ -11,7 +11,16 @@ from pathlib import Path
 import pytest
 
 from bayesteach.cli import main
-from bayesteach.session import Header, Session, SignalEvent, StateEvent, write_session
+from bayesteach.inference import CollapsedEngine
+from bayesteach.replay import infer_session
+from bayesteach.session import (
+    Header,
+    Session,
+    SignalEvent,
+    StateEvent,
+    read_session,
+    write_session,
+)
 from bayesteach.snapshot import Snapshot
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "paper_session.jsonl"
@@ -117,3 +126,21 @@ def test_console_script_runs_without_traceback(tmp_path):
                        capture_output=True, text=True, check=False)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.startswith(f"{bad}:1: ")
+
+
+def test_infer_builds_collapsed_without_type_histories(capsys, monkeypatch):
+    """infer never samples: its collapsed engine keeps no type histories (memory flat, so a
+    progress session is not stopped at 1,024 presses), and prints the same numbers."""
+    built = []
+    original = CollapsedEngine.__init__
+
+    def spy(self, *args, **kwargs):
+        built.append(kwargs.get("keep_type_history", True))
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(CollapsedEngine, "__init__", spy)
+    code, lean, _ = _run(capsys, "infer", str(EXAMPLE), "--json")
+    assert code == 0 and built == [False]
+    full = infer_session(read_session(EXAMPLE))           # the library default keeps them
+    assert built == [False, True]
+    assert json.loads(lean) == json.loads(json.dumps(full.to_json()))
