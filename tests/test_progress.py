@@ -271,3 +271,45 @@ def test_infer_table_shows_the_models_own_variables_and_press_types(tmp_path, ca
     n = len(result.reports)
     assert n >= 1 and len([ln for ln in out[2:] if ln.strip() and ln.split()[0].isdigit()]) == n
     assert out[-1].startswith("learned: move ")
+
+
+def _arrivals(model: Progress, seps: list[float]) -> np.ndarray:
+    """Ball 1 carried along the x axis at these separations from ball 2 (at the origin):
+    the arrival occasions of every task, per state."""
+    from bayesteach.models.progress import ARRIVE, Features
+
+    def at(s: float) -> Snapshot:
+        return Snapshot(np.array([s + 98.0, 0.0, math.pi]),
+                        np.array([[s, 0.0], [0.0, 0.0]]), 1)
+
+    mem = model.initial_memory(Features.of(at(seps[0])))
+    out = []
+    for k, s in enumerate(seps[1:], start=1):
+        mem, occ = model.detect(mem, Features.of(at(s)), 0.2 * k, 0.2)
+        out.append(occ[:, ARRIVE])
+    return np.array(out)
+
+
+def test_arrival_is_spread_over_the_way_in():
+    """[choice] A person's "close enough" is their own threshold in (0, target_mm]: the one
+    arrival occasion is spread over the way in, in proportion to the thresholds crossed (sum
+    1 on reaching the target, a half for stopping half-way in); re-armed past the exit."""
+    model = small_model()
+    task = int(np.flatnonzero((model.mov_t == 1) & (model.wrt_t == 2)
+                              & (model.sep_t == 500.0))[0])
+    tm = model.params.target_mm
+    through = _arrivals(model, [600.0, 550.0, 530.0, 510.0, 500.0, 480.0, 450.0])[:, task]
+    assert through.sum() == pytest.approx(1.0)
+    # the share of each step: (40 - 30) / 40, then (30 - 10) / 40, (10 - 0) / 40
+    np.testing.assert_allclose(through, [0.0, 10 / tm, 20 / tm, 10 / tm, 0.0, 0.0])
+    halfway = _arrivals(model, [600.0, 520.0, 520.0, 520.0])[:, task]
+    assert halfway.sum() == pytest.approx(0.5)
+    # out to 50 mm and back: the same visit (exit at 55 mm); out to 100 mm: a new one
+    same = _arrivals(model, [600.0, 500.0, 550.0, 500.0])[:, task]
+    assert same.sum() == pytest.approx(1.0)
+    again = _arrivals(model, [600.0, 500.0, 600.0, 500.0])[:, task]
+    assert again.sum() == pytest.approx(2.0)
+    # only tasks whose separation the ball comes within target_mm of see an arrival
+    far = np.flatnonzero((model.mov_t == 1) & (model.wrt_t == 2)
+                         & (np.abs(model.sep_t - 500.0) > 200.0))
+    assert not _arrivals(model, [600.0, 500.0, 450.0])[:, far].any()

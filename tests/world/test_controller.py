@@ -18,7 +18,7 @@ from bayesteach.world.controller import (
     Release,
     Tuning,
     achievable,
-    carry_spot,
+    bearing_spot,
     control,
     execute,
     plan,
@@ -315,7 +315,7 @@ def test_carry_to_a_bearing_keeps_the_separation_and_moves_round_the_target(seed
     sep = float(np.hypot(*rel))
     for turn in (0.6, -0.6, 1.2, -1.2):
         goal = Carry(target, sep, math.atan2(rel[1], rel[0]) + turn)
-        spot = carry_spot(s, goal, P)
+        spot = bearing_spot(s, goal, P)
         if spot is None:
             continue
         final, st = execute(s, goal, P, timeout=TIMEOUT)
@@ -338,9 +338,67 @@ def test_carry_to_a_bearing_behind_a_wall_fails():
                                                                [1500.0, 150.0],
                                                                [2500, 2500]], held=1)
     goal = Carry(2, 151.5, -math.pi / 2)   # the ball would have to go through the wall
-    assert carry_spot(s, goal, P) is None
+    assert bearing_spot(s, goal, P) is None
     assert status(s, goal, P) is GoalStatus.FAILED
     with pytest.raises(ValueError, match="bearing"):
         Carry(2, 300.0, float("nan"))
     with pytest.raises(ValueError, match="bearing"):
-        carry_spot(s, Carry(2, 300.0), P)
+        bearing_spot(s, Carry(2, 300.0), P)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_approach_to_a_bearing_keeps_the_distance_and_moves_round_the_ball(seed):
+    # the robot itself round a ball at one distance (the orbit probe of Mov = 0): no ball
+    # is captured or pushed on the way
+    rng = np.random.default_rng(seed)
+    s = initial(P, rng)
+    ball = int(rng.integers(1, 4))
+    rel = s.robot[:2] - s.balls[ball - 1]
+    dist = float(np.clip(np.hypot(*rel), 300.0, 900.0))
+    tried = 0
+    for turn in (0.8, -0.8, 1.5, -1.5):
+        goal = Approach(ball, dist, math.atan2(rel[1], rel[0]) + turn)
+        spot = bearing_spot(s, goal, P)
+        if spot is None:
+            continue
+        tried += 1
+        final = _run(s, goal)
+        r = final.robot[:2] - final.balls[ball - 1]
+        assert abs(np.hypot(*r) - dist) < TU.distance_tolerance
+        there = spot - s.balls[ball - 1]
+        off = math.atan2(r[1], r[0]) - math.atan2(there[1], there[0])
+        assert abs(math.remainder(off, 2 * math.pi)) < TU.bearing_tolerance
+        assert final.held == 0
+        assert np.allclose(final.balls, s.balls)
+    if not tried:
+        pytest.skip("no free spot at any of the bearings tried")
+
+
+def test_approach_to_a_bearing_with_no_free_spot_fails():
+    s = WorldState(robot=[1500.0, 1500.0, 0.0],
+                   balls=[[1500.0, 200.0], [2500, 2500], [600, 600]], held=0)
+    goal = Approach(1, 400.0, -math.pi / 2)   # the robot would stand in the wall
+    assert bearing_spot(s, goal, P) is None
+    assert status(s, goal, P) is GoalStatus.FAILED
+    with pytest.raises(ValueError, match="bearing"):
+        Approach(1, 300.0, float("inf"))
+    with pytest.raises(ValueError, match="bearing"):
+        bearing_spot(s, Approach(1, 300.0), P)
+
+
+@pytest.mark.parametrize("speed_limit", [math.inf, 150.0, 80.0])
+def test_a_held_ball_swings_no_faster_than_the_robot_may_drive(speed_limit):
+    """Turning with a ball in the ring moves it at turn * ring_distance: capped at the
+    driving speed limit (and the robot's top speed), so a teacher can follow it."""
+    tuning = Tuning(speed_limit=speed_limit)
+    cap = min(speed_limit, P.max_speed) / P.ring_distance
+    s = initial(P, np.random.default_rng(5), held=1)
+    behind = s.balls[1] - s.robot[:2]          # another ball, to face with the held one
+    s = WorldState(robot=[*s.robot[:2], math.atan2(behind[1], behind[0]) + math.pi],
+                   balls=s.balls, held=1)
+    _, action = plan(s, Face(2), P, tuning)
+    assert cap < P.max_turn_rate
+    assert abs(action.turn) == pytest.approx(cap)
+    empty = WorldState(robot=s.robot, balls=s.balls, held=0)
+    _, free = plan(empty, Face(2), P, tuning)
+    assert abs(free.turn) > cap                  # an empty ring turns at the robot's rate

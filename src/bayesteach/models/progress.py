@@ -156,6 +156,7 @@ class Memory:
     a: np.ndarray          # heading error toward the way to go, capped at face_window_deg
     a_best: np.ndarray     # its smallest value since the last press or stage change
     at_target: np.ndarray
+    q_low: np.ndarray      # the smallest min(q, target_mm) of this visit to the target
 
     def copy(self) -> Memory:
         return Memory(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
@@ -370,8 +371,10 @@ class Progress:
     def initial_memory(self, f: Features) -> Memory:
         stage, q, err, _ = self._stage_q(f)
         a = np.minimum(err, self._face_window)
+        t_mm = self.params.target_mm
+        at_target = (stage == PLACE) & (q <= t_mm)
         return Memory(stage=stage, q=q, q_best=q.copy(), a=a, a_best=a.copy(),
-                      at_target=(stage == PLACE) & (q <= self.params.target_mm))
+                      at_target=at_target, q_low=np.where(at_target, q, t_mm))
 
     def detect(self, mem: Memory, f: Features, t: float, dt: float,
                tasks: np.ndarray | None = None) -> tuple[Memory, np.ndarray]:
@@ -400,11 +403,18 @@ class Progress:
         a_best = np.where(same, np.minimum(mem.a_best, a), a)
         on = (stage == PLACE) & (q <= p.target_mm)
         was = mem.at_target & ~changed
-        occ[:, ARRIVE] = on & ~was
+        # [choice] arrival, spread over the way in: a person's "close enough" is their own
+        # threshold r, anywhere in (0, target_mm]; the share of thresholds crossed since the
+        # last state is this state's part of the one arrival occasion (sum 1 when q reaches 0)
+        low = np.where(was, mem.q_low, p.target_mm)
+        q_in = np.minimum(q, p.target_mm)
+        occ[:, ARRIVE] = np.where(stage == PLACE, np.maximum(low - q_in, 0.0), 0.0) \
+            / p.target_mm
         occ[:, DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
         at_target = on | (was & (stage == PLACE) & (q <= p.target_exit_mm))
+        q_low = np.where(at_target, np.minimum(low, q_in), p.target_mm)
         return Memory(stage=stage, q=q, q_best=q_best, a=a, a_best=a_best,
-                      at_target=at_target), occ
+                      at_target=at_target, q_low=q_low), occ
 
     # ---- context --------------------------------------------------------------------------
     def start(self, observation: Any) -> Context:

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..geometry import wrap_angle
 from ..snapshot import Snapshot
-from ..world.controller import Approach, Capture, Carry, Face, Goal, Release, carry_spot
+from ..world.controller import Approach, Capture, Carry, Face, Goal, Release, bearing_spot
 from ..world.physics import WorldParams
 
 __all__ = ["Behaviour", "Kinematics", "behaviours"]
@@ -60,9 +60,12 @@ class Behaviour:
 
 
 def _poses(start: np.ndarray, target_xy: np.ndarray, face_xy: np.ndarray | None,
-           k: Kinematics, reverse: bool = False, speed: float | None = None
-           ) -> list[np.ndarray]:
-    """Robot poses every frame: turn toward the motion (or ``face_xy``), then drive."""
+           k: Kinematics, reverse: bool = False, speed: float | None = None,
+           held: bool = False) -> list[np.ndarray]:
+    """Robot poses every frame: turn toward the motion (or ``face_xy``), then drive.
+
+    With a ball ``held``, turning swings it round: no faster than the robot drives (the
+    controller's cap)."""
     x, y, h = (float(v) for v in start)
     tx, ty = float(target_xy[0]), float(target_xy[1])
     dist = math.hypot(tx - x, ty - y)
@@ -74,7 +77,8 @@ def _poses(start: np.ndarray, target_xy: np.ndarray, face_xy: np.ndarray | None,
         want = h
     out: list[np.ndarray] = []
     turn = float(wrap_angle(want - h))
-    n_turn = int(math.ceil(abs(turn) / (k.turn_rad_s * k.frame_s)))
+    rate = min(k.turn_rad_s, (speed or k.speed_mm_s) / k.ring_mm) if held else k.turn_rad_s
+    n_turn = int(math.ceil(abs(turn) / (rate * k.frame_s)))
     for i in range(1, n_turn + 1):
         out.append(np.array([x, y, h + turn * i / n_turn]))
     h = h + turn
@@ -118,7 +122,7 @@ def _place_speed(now: float, target: float, k: Kinematics) -> float:
 
 def face(snap: Snapshot, t0: float, ball: int, k: Kinematics) -> Behaviour:
     # turning in place; a held ball swings round with the ring (_forecast)
-    poses = _poses(snap.robot, snap.robot[:2], snap.balls[ball - 1], k)
+    poses = _poses(snap.robot, snap.robot[:2], snap.balls[ball - 1], k, held=bool(snap.held))
     return _behaviour((Face(ball),), f"face ball {ball}", _forecast(snap, t0, poses,
                                                                      snap.held, k), k)
 
@@ -146,26 +150,32 @@ def carry(snap: Snapshot, t0: float, wrt: int, sep: float, k: Kinematics,
     # robot behind the ball, facing WRT (it backs away when the ball must go farther)
     robot_goal = goal_ball + d / n * k.ring_mm
     speed = _place_speed(n, sep, k)
-    poses = _poses(snap.robot, robot_goal, w, k, speed=speed)
+    poses = _poses(snap.robot, robot_goal, w, k, speed=speed, held=True)
     return _behaviour((Carry(wrt, sep),), f"carry ball {h} to {sep:.0f} mm from ball {wrt}",
                       _forecast(snap, t0, poses, h, k), k, exploit, speed)
 
 
 def orbit(snap: Snapshot, t0: float, wrt: int, sep: float, turn: float, k: Kinematics,
           params: WorldParams) -> Behaviour | None:
-    """Carry the held ball ``turn`` rad round ball ``wrt`` at ``sep``: the same distance from
-    WRT, others from the other balls (None when no free spot is there). Where one spot fits
-    two tasks, (Mov, WRT, s) and (Mov, WRT', s'), this is what tells them apart."""
+    """Go ``turn`` rad round ball ``wrt`` at ``sep`` (the held ball, or the robot itself with
+    an empty ring): the same distance from WRT, others from the other balls (None when no
+    free spot is there). Where one spot fits two tasks, (Mov, WRT, s) and (Mov, WRT', s'),
+    this is what tells them apart."""
     h = snap.held
-    held_xy, w = snap.balls[h - 1], snap.balls[wrt - 1]
-    d = held_xy - w
-    sep = max(sep, k.min_carry_mm)
-    goal = Carry(wrt, sep, math.atan2(d[1], d[0]) + turn)
-    spot = carry_spot(snap, goal, params)
+    w = snap.balls[wrt - 1]
+    d = (snap.balls[h - 1] if h else snap.robot[:2]) - w
+    bearing = math.atan2(d[1], d[0]) + turn
+    if h:
+        goal: Goal = Carry(wrt, max(sep, k.min_carry_mm), bearing)
+        what = f"carry ball {h}"
+    else:
+        goal = Approach(wrt, max(sep, k.min_approach_mm), bearing)
+        what = "go"
+    spot = bearing_spot(snap, goal, params)
     if spot is None:
         return None
-    poses = _poses(snap.robot, spot, w, k, speed=k.place_speed_mm_s)
-    return _behaviour((goal,), f"carry ball {h} round ball {wrt} at {sep:.0f} mm",
+    poses = _poses(snap.robot, spot, w, k, speed=k.place_speed_mm_s, held=bool(h))
+    return _behaviour((goal,), f"{what} round ball {wrt} at {sep:.0f} mm",
                       _forecast(snap, t0, poses, h, k), k, False, k.place_speed_mm_s)
 
 
@@ -266,15 +276,16 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
             now = float(np.hypot(*(snap.balls[held - 1] - snap.balls[j - 1])))
             for s in sep_probes(held, j, now):
                 out.append(carry(snap, t0, j, s, k))
-        # round the most probable WRT, at the separation it has (the target's, if it is
-        # far from it): the same spot can be the target for several pairs; elsewhere on the
-        # circle only the right pair's target is still met
-        if held == lt.mov and lt.wrt >= 1 and world_params is not None:
-            now = float(np.hypot(*(snap.balls[held - 1] - snap.balls[lt.wrt - 1])))
-            sep = now if abs(now - median) <= k.sweep_step_mm else median
-            for turn in k.orbit_turns:
-                bh = orbit(snap, t0, lt.wrt, sep, turn, k, world_params)
-                if bh is not None:
-                    out.append(bh)
         out.append(release(snap, t0, k))
+    # round the most probable WRT, at the separation it has (the target's, if it is far from
+    # it): the same spot can be the target for several pairs; elsewhere on the circle only
+    # the right pair's target is still met
+    if held == lt.mov and lt.wrt >= 1 and world_params is not None:
+        here = snap.balls[held - 1] if held else snap.robot[:2]
+        now = float(np.hypot(*(here - snap.balls[lt.wrt - 1])))
+        sep = now if abs(now - median) <= k.sweep_step_mm else median
+        for turn in k.orbit_turns:
+            bh = orbit(snap, t0, lt.wrt, sep, turn, k, world_params)
+            if bh is not None:
+                out.append(bh)
     return [replace(bh, tasks=tasks) for bh in out]

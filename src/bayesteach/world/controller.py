@@ -16,6 +16,9 @@ goal                      reached when (defaults of :class:`Tuning`)
 ``Face(ball)``            ``|Theta(ball)| < face_tolerance`` (5 deg); at once if held
 ``Approach(ball, d)``     ``|D(ball) - d'| < distance_tolerance`` (5 mm) and facing the
                           ball (5 deg); at once if ``ball`` is the held one
+``Approach(ball, d, b)``  as ``Approach(ball, d)``, with the robot's bearing round the
+                          ball within ``bearing_tolerance`` (10 deg) of ``b'`` (as for
+                          ``Carry(target, s, b)``); fails when there is no such spot
 ``Carry(target, s)``      ``|dist(held, target) - s'| < separation_tolerance`` (5 mm)
 ``Carry(target, s, b)``   as ``Carry(target, s)``, with the held ball's bearing round the
                           target within ``bearing_tolerance`` (10 deg) of ``b'``: the free
@@ -54,6 +57,7 @@ together: BENCHMARKS.md ("Simulator").
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from collections.abc import Callable
@@ -83,7 +87,7 @@ __all__ = [
     "Release",
     "Tuning",
     "achievable",
-    "carry_spot",
+    "bearing_spot",
     "control",
     "execute",
     "plan",
@@ -107,6 +111,15 @@ def _length(name: str, value) -> float:
     if isinstance(value, bool) or not math.isfinite(value) or value < 0:
         raise ValueError(f"{name} must be a finite number >= 0 (mm), got {value!r}")
     return float(value)
+
+
+def _check_bearing(goal) -> None:
+    """Validate a goal's optional ``bearing`` and wrap it to (-pi, pi]."""
+    if goal.bearing is not None:
+        b = float(goal.bearing)
+        if not math.isfinite(b):
+            raise ValueError(f"bearing must be a finite angle in radians, got {goal.bearing!r}")
+        object.__setattr__(goal, "bearing", float(wrap_angle(b)))
 
 
 @dataclass(frozen=True)
@@ -146,14 +159,21 @@ class Face:
 
 @dataclass(frozen=True)
 class Approach:
-    """Put the robot's centre ``distance`` mm from ``ball``'s centre, facing it."""
+    """Put the robot's centre ``distance`` mm from ``ball``'s centre, facing it.
+
+    ``bearing`` (rad, floor frame), when given, is where round the ball the robot must end:
+    the direction from the ball to it (as :class:`Carry`'s: the same distance from one ball,
+    another from the rest).
+    """
 
     ball: int
     distance: float
+    bearing: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ball", _ball_id("ball", self.ball))
         object.__setattr__(self, "distance", _length("distance", self.distance))
+        _check_bearing(self)
 
 
 @dataclass(frozen=True)
@@ -174,12 +194,7 @@ class Carry:
     def __post_init__(self) -> None:
         object.__setattr__(self, "target_ball", _ball_id("target_ball", self.target_ball))
         object.__setattr__(self, "separation", _length("separation", self.separation))
-        if self.bearing is not None:
-            b = float(self.bearing)
-            if not math.isfinite(b):
-                raise ValueError(f"bearing must be a finite angle in radians, got "
-                                 f"{self.bearing!r}")
-            object.__setattr__(self, "bearing", float(wrap_angle(b)))
+        _check_bearing(self)
 
 
 Goal = Capture | Release | Hold | Face | Approach | Carry
@@ -294,7 +309,16 @@ def plan(world, goal: Goal, params: WorldParams, tuning: Tuning = DEFAULT_TUNING
     except KeyError:
         valid = ", ".join(t.__name__ for t in _BEHAVIOURS)
         raise TypeError(f"unknown goal {goal!r}; valid goals: {valid}") from None
-    return behaviour(_View(world, params), goal, params, tuning)
+    v = _View(world, params)
+    status, action = behaviour(v, goal, params, tuning)
+    if v.held:
+        # a held ball sits ring_distance ahead: turning swings it at turn * ring_distance.
+        # It moves no faster than the robot may drive (a teacher can follow it; a passive
+        # ring keeps it)
+        cap = min(tuning.speed_limit, params.max_speed) / params.ring_distance
+        if abs(action.turn) > cap:
+            action = dataclasses.replace(action, turn=math.copysign(cap, action.turn))
+    return status, action
 
 
 def control(world, goal: Goal, params: WorldParams, tuning: Tuning = DEFAULT_TUNING) -> Action:
@@ -763,9 +787,23 @@ def _approach(v: _View, goal: Approach, params, tuning):
         return GoalStatus.REACHED, STOP
     d = _approach_target(v, goal.ball, goal.distance, params, tuning)
     err = v.dist[j] - d
-    if abs(err) < tuning.distance_tolerance and abs(v.bear[j]) < tuning.face_tolerance:
+    facing = abs(v.bear[j]) < tuning.face_tolerance
+    if goal.bearing is None:
+        if abs(err) < tuning.distance_tolerance and facing:
+            return GoalStatus.REACHED, STOP
+        move = _stand_off(v, j, d, err, params, tuning)
+        return GoalStatus.RUNNING, _shield(v, move, v.others(), params, tuning)
+    spot = _bearing_spot(v, j, d, goal.bearing, params, tuning)
+    if spot is None:
+        return GoalStatus.FAILED, STOP
+    rel, there = v.pos - v.balls[j], spot - v.balls[j]
+    off = abs(float(wrap_angle(math.atan2(rel[1], rel[0]) - math.atan2(there[1], there[0]))))
+    if off < tuning.bearing_tolerance and abs(err) < tuning.distance_tolerance and facing:
         return GoalStatus.REACHED, STOP
-    move = _stand_off(v, j, d, err, params, tuning)
+    if math.hypot(*(spot - v.pos)) < 30.0:
+        move = _stand_off(v, j, d, err, params, tuning)   # at the spot: finish radially
+    else:
+        move = _drive_to(v, _detour(v, spot, v.others(), params, tuning), params, tuning)
     return GoalStatus.RUNNING, _shield(v, move, v.others(), params, tuning)
 
 
@@ -797,35 +835,44 @@ def _carry(v: _View, goal: Carry, params, tuning):
     return GoalStatus.RUNNING, _drive_to(v, point, params, tuning).action
 
 
-def carry_spot(world, goal: Carry, params: WorldParams,
-               tuning: Tuning = DEFAULT_TUNING) -> np.ndarray | None:
-    """Where the robot will stand at the end of ``goal`` (a Carry with a bearing) from
-    ``world``: (2,) mm, or None when no free spot lies within the bearing tolerance (the
-    goal would fail)."""
-    if goal.bearing is None:
-        raise ValueError("carry_spot needs a Carry with a bearing")
+def bearing_spot(world, goal: Carry | Approach, params: WorldParams,
+                 tuning: Tuning = DEFAULT_TUNING) -> np.ndarray | None:
+    """Where the robot will stand at the end of ``goal`` (a Carry or Approach with a
+    bearing) from ``world``: (2,) mm, or None when no free spot lies within the bearing
+    tolerance (the goal would fail)."""
+    if not isinstance(goal, Carry | Approach) or goal.bearing is None:
+        raise ValueError(f"bearing_spot needs a Carry or Approach with a bearing, got {goal!r}")
     v = _View(world, params)
-    j = v.index(goal.target_ball)
-    s = _carry_target(v, goal.target_ball, goal.separation, params, tuning)
-    return _bearing_spot(v, j, s + params.ring_distance, goal.bearing, params, tuning)
+    if isinstance(goal, Approach):
+        j = v.index(goal.ball)
+        d = _approach_target(v, goal.ball, goal.distance, params, tuning)
+    else:
+        j = v.index(goal.target_ball)
+        d = _carry_target(v, goal.target_ball, goal.separation, params, tuning) \
+            + params.ring_distance
+    return _bearing_spot(v, j, d, goal.bearing, params, tuning)
 
 
 def _bearing_spot(v: _View, j: int, d: float, bearing: float, params, tuning):
-    """Where the robot stands, ``d`` mm from ball ``j``, for its held ball to lie at
-    ``bearing`` round it: the free spot on that circle nearest the bearing, within
-    ``bearing_tolerance``; None if there is none."""
+    """Where the robot stands, ``d`` mm from ball ``j`` and facing it, at ``bearing`` round
+    it (its held ball, if any, between them): the free spot on that circle nearest the
+    bearing, within ``bearing_tolerance``; None if there is none."""
     angles = np.deg2rad(np.arange(360))
     near = np.abs(wrap_angle(angles - bearing)) < tuning.bearing_tolerance
     U = _GRID[near]
     points = v.balls[j] + d * U
     L, r = params.ring_distance, params.ball_radius
     ok = _inside(points, params, 2.0)
-    ok &= np.all((points - L * U >= r) & (points - L * U <= (params.room_width - r,
-                                                              params.room_height - r)),
-                 axis=1)
+    ring = points - L * U
+    if v.held:
+        ok &= np.all((ring >= r) & (ring <= (params.room_width - r, params.room_height - r)),
+                     axis=1)
     for k in np.flatnonzero(v.others(j + 1)):
-        ok &= np.hypot(*(points - v.balls[k]).T) >= L + 5.0
-        ok &= np.hypot(*(points - L * U - v.balls[k]).T) >= 2 * r + 5.0
+        if v.held:
+            ok &= np.hypot(*(points - v.balls[k]).T) >= L + 5.0
+            ok &= np.hypot(*(ring - v.balls[k]).T) >= 2 * r + 5.0
+        else:   # an empty ring standing there must not be able to sweep a ball in
+            ok &= np.hypot(*(points - v.balls[k]).T) >= _sweep_reach(params, tuning) + 5.0
     if not ok.any():
         return None
     miss = np.abs(wrap_angle(angles[near] - bearing))
