@@ -112,13 +112,16 @@ def test_a_capture_press_by_hand():
     # the robot, which moves away from it: no occasion at all)
     total = np.logaddexp.reduce(step.open, axis=1)
     mov2 = np.flatnonzero(model.static_values[:, 0] == 2)
-    # (tasks whose separation is the one at the capture also see an arrival at the target)
+    # tasks whose separation is the one at the capture see no arrival: only motion arrives
+    # (a capture where the ball stands does not fix the separation)
+    # (they see the dwelling rate of the frames after it: a little more)
     sep_now = float(np.hypot(*(events[1].snapshot.balls[0] - BALLS[1])))
     far = mov1[np.abs(model.sep_t[model.task_of[mov1]] - sep_now) > 60]
     near = mov1[np.abs(model.sep_t[model.task_of[mov1]] - sep_now) < 30]
     assert far.size and near.size
     assert np.allclose(total[far], math.log(c * f + eps))
-    assert np.all(total[near] > math.log(c * f + eps) + 0.1)
+    gain = total[near] - math.log(c * f + eps)
+    assert np.all((gain > 0) & (gain < 0.3))     # an arrival would add about 0.7
     assert np.allclose(total[mov2], math.log(eps))
     eng.update(events[[i for i, e in enumerate(events) if isinstance(e, SignalEvent)][0]])
     p = eng.posterior().marginal("mov")
@@ -305,6 +308,7 @@ def test_arrival_is_spread_over_the_way_in():
     halfway = _arrivals(model, [600.0, 520.0, 520.0, 520.0])[:, task]
     assert halfway.sum() == pytest.approx(0.5)
     # out to 50 mm and back: the same visit (exit at 55 mm); out to 100 mm: a new one
+    # (a capture right at the target arrives nowhere: only motion does)
     same = _arrivals(model, [600.0, 500.0, 550.0, 500.0])[:, task]
     assert same.sum() == pytest.approx(1.0)
     again = _arrivals(model, [600.0, 500.0, 600.0, 500.0])[:, task]
@@ -313,3 +317,26 @@ def test_arrival_is_spread_over_the_way_in():
     far = np.flatnonzero((model.mov_t == 1) & (model.wrt_t == 2)
                          & (np.abs(model.sep_t - 500.0) > 200.0))
     assert not _arrivals(model, [600.0, 500.0, 450.0])[:, far].any()
+
+
+def test_putting_a_ball_down_arrives_nowhere():
+    """Mov = 0: releasing a ball where the robot stands is no arrival at the separations it
+    happens to be at (it went round a capture/release loop that fed itself); only the
+    dwelling rate follows."""
+    from bayesteach.models.progress import ARRIVE, DWELL, Features
+
+    model = small_model()
+    balls = np.array([[500.0, 500.0], [1500.0, 500.0]])
+    holding = Snapshot(np.array([1000.0, 500.0, 0.0]), np.array([[1098.0, 500.0],
+                                                                  [1500.0, 500.0]]), 1)
+    put_down = Snapshot(np.array([1000.0, 500.0, 0.0]), np.array([[1098.0, 500.0],
+                                                                   [1500.0, 500.0]]), 0)
+    del balls
+    mem = model.initial_memory(Features.of(holding))
+    mem, occ = model.detect(mem, Features.of(put_down), 0.2, 0.2)
+    robot_at = (model.mov_t == 0) & (model.wrt_t == 2) & (np.abs(model.sep_t - 500.0) < 1)
+    assert robot_at.sum() == 1
+    assert not occ[:, ARRIVE].any()
+    mem, occ = model.detect(mem, Features.of(put_down), 0.4, 0.2)
+    assert occ[robot_at, DWELL] == pytest.approx(0.2 / model.params.target_repeat_s)
+    assert not occ[:, ARRIVE].any()

@@ -405,9 +405,12 @@ class Progress:
         was = mem.at_target & ~changed
         # [choice] arrival, spread over the way in: a person's "close enough" is their own
         # threshold r, anywhere in (0, target_mm]; the share of thresholds crossed since the
-        # last state is this state's part of the one arrival occasion (sum 1 when q reaches 0)
-        low = np.where(was, mem.q_low, p.target_mm)
+        # last state is this state's part of the one arrival occasion (sum 1 when q reaches 0).
+        # Only motion arrives: a stage change where the robot stands (a capture, putting a
+        # ball down) starts the visit where it is (then the dwelling rate), or every capture
+        # and release would "arrive" at each separation it happens to be at
         q_in = np.minimum(q, p.target_mm)
+        low = np.where(was, mem.q_low, np.where(changed, q_in, p.target_mm))
         occ[:, ARRIVE] = np.where(stage == PLACE, np.maximum(low - q_in, 0.0), 0.0) \
             / p.target_mm
         occ[:, DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
