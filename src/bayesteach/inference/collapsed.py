@@ -79,7 +79,7 @@ class CollapsedEngine(Engine):
         the table) raises :class:`MemoryCapExceeded` and changes nothing. Keeping type
         histories, the progress model (S = 28,674, T = 6: 1.4 MB a signal) reaches it at
         1,024 signals, woodward2009 (S = 9, T = 3: 216 bytes a signal, and a pruned table)
-        after about 10 million. Without them progress holds 2.1 MB whatever the number of
+        after about 10 million. Without them progress holds about 2 MB whatever the number of
         signals (the ``(S, 1)`` table and one signal's factors): no cap is reached.
     prune_nats : float or None, default :data:`PRUNE_NATS`
         Drop a merge-key column whose every entry is more than this many nats below the
