@@ -133,15 +133,17 @@ def test_a_robot_hidden_longer_than_blind_stop_s_is_stopped():
 
 
 def test_a_press_past_the_engines_memory_cap_is_refused_before_it_is_recorded():
-    # the progress model keeps about 1.4 MB a signal in the collapsed engine: a cap of a few
-    # signals' worth is reached in a few presses; the refused press leaves no trace
+    # with its type histories kept, the progress model takes about 1.4 MB a signal in the
+    # collapsed engine: a cap of a few signals' worth is reached in a few presses; the refused
+    # press leaves no trace
     from bayesteach.inference import MemoryCapExceeded
     from bayesteach.models import DEFAULT_MODEL
     from bayesteach.replay import infer_session
 
     world = initial(WP, np.random.default_rng(6))
     loop = TeachingLoop(world, WP, np.random.default_rng(6),
-                        engine_options={"memory_cap_bytes": 12 * 2**20})
+                        engine_options={"memory_cap_bytes": 12 * 2**20,
+                                        "keep_type_history": True})
     accepted = 0
     with pytest.raises(MemoryCapExceeded, match="signal"):
         for _ in range(50):

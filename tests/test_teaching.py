@@ -153,3 +153,24 @@ def test_simulate_cli_rejects_bad_task(tmp_path, capsys):
                  str(tmp_path / "x.jsonl"), "--no-store"])
     assert code == 2
     assert "--mov" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("model, keeps", [("progress", False), ("woodward2009", True)])
+def test_the_loop_keeps_type_histories_only_for_a_selector_that_samples_them(model, keeps):
+    """``info`` never samples past types: collapsed keeps none (no per-press growth, no
+    1,024-press cap with progress); the paper's ``sample`` selector does."""
+    from bayesteach.inference import TypeHistoryNotKept
+    from bayesteach.teaching.loop import TeachingLoop
+    from bayesteach.world.physics import WorldParams, initial
+
+    wp = WorldParams()
+    loop = TeachingLoop(initial(wp, np.random.default_rng(1)), wp, np.random.default_rng(2),
+                        model=model)
+    assert loop.engine.keep_type_history is keeps
+    loop.press()
+    post = loop.engine.posterior()
+    if keeps:
+        post.sample(np.random.default_rng(0), 3)
+    else:
+        with pytest.raises(TypeHistoryNotKept):
+            post.sample(np.random.default_rng(0), 3)

@@ -63,6 +63,8 @@ class SampleSelector:
     """
 
     name = "sample"
+    #: it samples full type histories from the posterior (the engine must keep them)
+    samples_type_histories = True
 
     def select(self, posterior: Posterior, model: Any, context: Any, snap: Snapshot,
                rng: np.random.Generator, *, world_params: Any = None) -> Plan:
@@ -110,6 +112,7 @@ class InfoSelector:
     """
 
     name = "info"
+    samples_type_histories = False
 
     def __init__(self, exploit_bonus: float = 0.5) -> None:
         if not (isinstance(exploit_bonus, int | float) and exploit_bonus >= 0):

@@ -206,7 +206,11 @@ class TeachingLoop:
         self.events: list[Event] = []
         self._sink = sink
         start = self.snapshot()
-        self.engine = make_engine(engine, self.model, start, **(engine_options or {}))
+        options = dict(engine_options or {})
+        if engine == "collapsed" and not getattr(self.selector, "samples_type_histories", True):
+            # nobody samples past types: keep none (memory flat, no 1,024-press cap)
+            options.setdefault("keep_type_history", False)
+        self.engine = make_engine(engine, self.model, start, **options)
         self.reports: list[SignalReport] = []
         self._follow = GoalFollower(world_params, self.params)
         self._record(StateEvent(self.t, start))
