@@ -340,3 +340,30 @@ def test_putting_a_ball_down_arrives_nowhere():
     mem, occ = model.detect(mem, Features.of(put_down), 0.4, 0.2)
     assert occ[robot_at, DWELL] == pytest.approx(0.2 / model.params.target_repeat_s)
     assert not occ[:, ARRIVE].any()
+
+
+def test_placing_progress_counts_in_full_however_the_robot_drives():
+    """Reaching, backing up to Mov counts a quarter; placing, taking the ball farther from
+    WRT by backing away (the robot faces WRT) counts in full: a person watches the ball."""
+    from bayesteach.models.progress import PROGRESS, Features
+
+    model = small_model()
+
+    def at(s: float) -> Snapshot:      # ball 1 held s from ball 2 (origin), robot facing it
+        return Snapshot(np.array([s + 98.0, 0.0, math.pi]),
+                        np.array([[s, 0.0], [0.0, 0.0]]), 1)
+
+    task = int(np.flatnonzero((model.mov_t == 1) & (model.wrt_t == 2)
+                              & (model.sep_t == 800.0))[0])
+    mem = model.initial_memory(Features.of(at(400.0)))
+    mem, occ = model.detect(mem, Features.of(at(550.0)), 0.2, 0.2)
+    assert occ[task, PROGRESS] == pytest.approx(150.0 / model.params.progress_mm)
+    # reaching for ball 1, backing up to it (the robot faces away from it): a quarter
+    far = Snapshot(np.array([1000.0, 0.0, 0.0]), np.array([[500.0, 0.0], [0.0, 800.0]]), 0)
+    near = Snapshot(np.array([850.0, 0.0, 0.0]), np.array([[500.0, 0.0], [0.0, 800.0]]), 0)
+    mem = model.initial_memory(Features.of(far))
+    mem, occ = model.detect(mem, Features.of(near), 0.2, 0.2)
+    reach = np.flatnonzero(model.mov_t == 1)
+    np.testing.assert_allclose(occ[reach, PROGRESS],
+                               model.params.progress_off_heading * 150.0
+                               / model.params.progress_mm)

@@ -80,7 +80,8 @@ class ProgressParams:
     face_window_deg: float = 60.0
     progress_mm: float = 150.0
     #: progress made while not heading the way it goes (more than progress_heading_deg off)
-    #: counts this much: many people reward the robot *going to* the ball, not backing up
+    #: counts this much while reaching for Mov: many people reward the robot *going to* the
+    #: ball, not backing up (placing, the ball's separation counts in full)
     progress_heading_deg: float = 45.0
     progress_off_heading: float = 0.25
     target_mm: float = 40.0
@@ -391,7 +392,11 @@ class Progress:
         # reward improvement on what they last rewarded), within a stage, per progress_mm
         same = ~changed & (stage != OTHER)
         gain = np.where(same, np.maximum(mem.q_best - q, 0.0), 0.0)
-        weight = np.where(heading <= self._progress_heading, 1.0, p.progress_off_heading)
+        # reaching, the robot's own way counts (backing up to Mov is not going to it); placing,
+        # the ball's separation is what a person watches, however the robot drives it there
+        # (it backs away to take the ball farther)
+        weight = np.where((stage == REACH) & (heading > self._progress_heading),
+                          p.progress_off_heading, 1.0)
         occ[:, PROGRESS] = gain * weight / p.progress_mm
         q_best = np.where(same, np.minimum(mem.q_best, q), q)
         # facing, a rate too: new angular ground in the last face_window_deg of turning toward
