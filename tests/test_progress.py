@@ -367,3 +367,35 @@ def test_placing_progress_counts_in_full_however_the_robot_drives():
     np.testing.assert_allclose(occ[reach, PROGRESS],
                                model.params.progress_off_heading * 150.0
                                / model.params.progress_mm)
+
+
+@pytest.mark.parametrize("held", [0, 1])
+def test_an_orbit_keeps_the_separation_from_wrt_and_changes_the_others(held):
+    """The orbit probe goes round WRT at one separation (the held ball, or the robot itself
+    with an empty ring): the same distance from WRT at its end, another from ball 3."""
+    from bayesteach.models.progress_acts import Kinematics, orbit
+    from bayesteach.world.controller import Approach, Carry, bearing_spot
+    from bayesteach.world.physics import WorldParams
+
+    wp = WorldParams()
+    balls = np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1800.0]])
+    robot = np.array([1500.0, 1300.0, math.pi / 2])
+    if held:                        # ball 1 in the ring, 500 mm from ball 2
+        robot[1] -= wp.ring_distance
+        balls[0] = robot[:2] + np.array([0.0, wp.ring_distance])
+    s = Snapshot(robot, balls, held)
+    here = balls[0] if held else robot[:2]
+    sep = float(np.hypot(*(here - balls[1])))
+    k = Kinematics()
+    b = orbit(s, 0.0, 2, sep, math.pi / 4, k, wp)
+    assert b is not None
+    goal = b.goals[0]
+    assert isinstance(goal, Carry if held else Approach)
+    assert goal.bearing is not None
+    spot = bearing_spot(s, goal, wp)
+    end = b.frames[-1][1]
+    moved = end.balls[0] if held else end.robot[:2]
+    assert abs(np.hypot(*(moved - balls[1])) - sep) < 40.0          # still sep from WRT
+    assert abs(np.hypot(*(moved - balls[2])) - np.hypot(*(here - balls[2]))) > 200.0
+    assert np.hypot(*(end.robot[:2] - spot)) < 1.0                 # where the controller goes
+    assert b.label.startswith("carry ball 1 round ball 2" if held else "go round ball 2")
