@@ -33,14 +33,14 @@ bench: $(STAMP)
 	$(BIN)/bayesteach bench --json out/bench.json --report BENCHMARKS.md
 	$(BIN)/python -m pytest bench --benchmark-enable --benchmark-json=out/bench-micro.json -q
 
-# about 40 min on 2 cores: the target teachers with every learner (EVALUATION.md), then the
+# about 45 min on 2 cores: the target teachers with every learner (EVALUATION.md), then the
 # other human-like teachers and SABL's trainer grid with progress and counting
 EVAL_TARGETS := shaping,sabl,sabl:mu=0.3,epsilon=0.2,final-only
 EVAL_PEOPLE  := double-tap,stray,late,raising-bar,captures-final
 evaluate: $(STAMP)
 	mkdir -p out
 	$(BIN)/bayesteach evaluate --algorithms bayes,counting,append,qlearning,tamer \
-	  --models progress,woodward2009 --teachers $(EVAL_TARGETS) --episodes 100 --seed 2026 \
+	  --models progress,woodward2009 --teachers $(EVAL_TARGETS) --episodes 200 --seed 2026 \
 	  --max-teaching-s 600 --workers 2 --json out/eval.json --report EVALUATION.md
 	$(BIN)/bayesteach evaluate --algorithms bayes,counting --models progress \
 	  --teachers $(EVAL_PEOPLE) --sabl-grid --episodes 20 --seed 2026 --max-teaching-s 600 \
