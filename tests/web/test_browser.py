@@ -38,9 +38,13 @@ def number(page, testid: str) -> float:
 
 
 def posterior(page) -> dict[str, float]:
-    out = {f"mov-{k}": number(page, f"p-mov-{k}") for k in range(4)}
-    out.update({f"wrt-{k}": number(page, f"p-wrt-{k}") for k in range(1, 4)})
-    return out
+    """Every shown probability, read in one go: the page can redraw between separate reads
+    (a frame arrives), and a sum across two frames is no distribution."""
+    ids = [f"mov-{k}" for k in range(4)] + [f"wrt-{k}" for k in range(1, 4)]
+    texts = page.evaluate(
+        "ids => ids.map(id => document.querySelector(`[data-testid=\"p-${id}\"]`).textContent)",
+        ids)
+    return {k: float(v) for k, v in zip(ids, texts, strict=True)}
 
 
 def robot_x(page) -> str:
