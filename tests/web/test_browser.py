@@ -285,3 +285,107 @@ def test_teaching_through_the_camera_shows_its_view(page, tmp_path):
         page.keyboard.press("Space")
         expect(page.get_by_test_id("signal-count")).to_have_text("1")
         page.goto("about:blank")   # the page stops asking for frames before the server stops
+
+
+def force_confident_from(page, signal: int) -> None:
+    """Route the page's websocket through the test: from reward ``signal`` on, the server's
+    learned task is marked ``confident`` (the banner shows; no model has to get there)."""
+    def route(ws):
+        server = ws.connect_to_server()
+
+        def from_server(message):
+            if isinstance(message, str) and '"signal"' in message:
+                msg = json.loads(message)
+                if msg.get("type") == "signal" and msg.get("learned") \
+                        and msg["report"]["signal"] >= signal:
+                    msg["learned"]["confident"] = True
+                    message = json.dumps(msg)
+            ws.send(message)
+
+        server.on_message(from_server)
+
+    page.route_web_socket(re.compile(r"/ws(\?|$)"), route)
+
+
+# every frame: the banner's state and where the learned card and the first panels are
+RECORD_TOPS = """() => {
+  window.__tops = [];
+  const top = (el) => el.getBoundingClientRect().top + window.scrollY;
+  const frame = () => {
+    window.__tops.push([document.getElementById("confident").dataset.confident,
+      top(document.querySelector(".learned-card")), top(document.getElementById("panels"))]);
+    requestAnimationFrame(frame);
+  };
+  frame();
+}"""
+
+
+@pytest.mark.parametrize("width", [1400, 800])
+def test_the_confidence_banner_moves_nothing_when_it_appears(browser, server, width):
+    # the trial (docs/trial/2026-12-15b_task1_confident.png): "I think you want: ..." pushed
+    # the right column down as it appeared, so the bars the teacher was watching jumped
+    page = browser.new_page(viewport={"width": width, "height": 950})
+    try:
+        force_confident_from(page, 3)
+        page.goto(f"{server.base_url}/?seed=5&layout=paper&speed=2")
+        expect(page.get_by_test_id("mode")).to_have_text("teaching")
+        banner = page.get_by_test_id("confident")
+        expect(banner).to_be_visible()  # the robot's status until it is sure
+        expect(banner).to_have_attribute("data-confident", "false")
+        expect(banner).to_contain_text("Not sure yet")
+        page.evaluate(RECORD_TOPS)
+        count = page.get_by_test_id("signal-count")
+        for i in (1, 2, 3):
+            page.wait_for_timeout(300)
+            page.keyboard.press("Space")
+            expect(count).to_have_text(str(i))
+        expect(banner).to_have_attribute("data-confident", "true")
+        expect(banner).to_contain_text(re.compile(r"I think you want: move .+\. ?Press to confirm"))
+        page.wait_for_timeout(300)
+        tops = page.evaluate("window.__tops")
+        sure = [t[0] == "true" for t in tops]
+        flip = sure.index(True)
+        assert flip > 0 and all(sure[flip:])
+        before, after = tops[flip - 1], tops[flip]
+        assert after[1:] == before[1:], (before, after)   # the frame it appeared: nothing moved
+        assert {t[1] for t in tops} == {tops[0][1]}       # the learned card never moved
+    finally:
+        page.close()
+
+
+def test_nearby_reward_labels_do_not_overlap(page, server):
+    # the trial: rewards given close together had their numbers ("10", "11") drawn on top of
+    # each other; now each is placed where no other label is, next to its own marker
+    page.goto(f"{server.base_url}/?seed=5&layout=paper&speed=2")
+    expect(page.get_by_test_id("mode")).to_have_text("teaching")
+    count = page.get_by_test_id("signal-count")
+    page.wait_for_timeout(600)
+    page.keyboard.press("Space")
+    expect(count).to_have_text("1")
+    page.get_by_test_id("pause").click()  # the same moment rewarded again: the same spot
+    for i in range(2, 8):
+        page.wait_for_timeout(250)
+        page.keyboard.press("Space")
+        expect(count).to_have_text(str(i))
+    room = page.locator("#room")
+    expect(room).to_have_attribute("data-reward-labels", re.compile(r'"n":7\b'))
+    labels = json.loads(room.get_attribute("data-reward-labels"))
+    assert [b["n"] for b in labels] == list(range(1, 8))
+    size = room.bounding_box()
+    for b in labels:
+        assert 0 <= b["x"] and b["x"] + b["w"] <= size["width"]
+        assert 0 <= b["y"] and b["y"] + b["h"] <= size["height"]
+        # near its marker: the box's nearest point within 30 px of the marker's centre
+        dx = max(b["x"] - b["mx"], 0, b["mx"] - (b["x"] + b["w"]))
+        dy = max(b["y"] - b["my"], 0, b["my"] - (b["y"] + b["h"]))
+        assert (dx * dx + dy * dy) ** 0.5 <= 30, b
+    spot = (labels[1]["mx"], labels[1]["my"])
+    assert [(b["mx"], b["my"]) for b in labels[1:]] == [spot] * 6  # 2-7: all while paused
+
+    def intersect(a, b):
+        return (a["x"] < b["x"] + b["w"] and b["x"] < a["x"] + a["w"]
+                and a["y"] < b["y"] + b["h"] and b["y"] < a["y"] + a["h"])
+
+    clashes = [(a["n"], b["n"]) for i, a in enumerate(labels) for b in labels[i + 1:]
+               if intersect(a, b)]
+    assert clashes == []

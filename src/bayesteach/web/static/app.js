@@ -31,6 +31,7 @@
   let refreshTimer = null;
   let pickedModel = null;  // the model picker's value: the model of the next room
   let panelKey = "";       // which panels are built (names and kinds)
+  let labelsShown = null;  // the reward labels last written to the room canvas's data-reward-labels
 
   // A view is everything the page draws: the room now, the trails, the rewards, the
   // reports after each reward, the distances over time, and the execution if any.
@@ -722,14 +723,6 @@
       ctx.fillRect(T.X(r.x) - sz / 2, T.Y(r.y) - sz / 2, sz, sz);
       ctx.strokeRect(T.X(r.x) - sz / 2, T.Y(r.y) - sz / 2, sz, sz);
     });
-    ctx.font = font(11.5, "600");
-    ctx.textAlign = "left"; ctx.textBaseline = "bottom";
-    v.rewards.forEach((r) => {
-      ctx.lineWidth = 3 * dpr; ctx.strokeStyle = "#fff";
-      ctx.strokeText(String(r.n), T.X(r.x) + 7 * dpr, T.Y(r.y) - 4 * dpr);
-      ctx.fillStyle = "#000";
-      ctx.fillText(String(r.n), T.X(r.x) + 7 * dpr, T.Y(r.y) - 4 * dpr);
-    });
     ctx.restore();
 
     if (ex) {  // the execution's path (Fig. 4)
@@ -745,6 +738,83 @@
       drawBall(ctx, T, x, y, j + 1, rb, dpr, drag && drag.ball === j + 1);
     });
     drawRobot(ctx, T, now.robot, p, dpr, now.held);
+    // the rewards' numbers, last: over the robot and the balls, never hidden by them
+    ctx.save();
+    ctx.globalAlpha = fade;
+    ctx.font = font(11.5, "600");
+    ctx.textAlign = "center"; ctx.textBaseline = "middle";
+    rewardLabels(v, ctx, T, canvas).forEach((b) => {
+      if (b.leader) {  // a label pushed away from its marker: a thin line to it
+        ctx.save();
+        ctx.strokeStyle = "rgba(0,0,0,0.45)"; ctx.lineWidth = 1 * dpr;
+        ctx.beginPath(); ctx.moveTo(b.mx, b.my);
+        ctx.lineTo(Math.min(Math.max(b.mx, b.x), b.x + b.w), Math.min(Math.max(b.my, b.y), b.y + b.h));
+        ctx.stroke();
+        ctx.restore();
+      }
+      const cx = b.x + b.w / 2;
+      const cy = b.y + b.h / 2 + 0.5 * dpr;
+      ctx.lineWidth = 3 * dpr; ctx.strokeStyle = "#fff";
+      ctx.strokeText(b.text, cx, cy);
+      ctx.fillStyle = "#000";
+      ctx.fillText(b.text, cx, cy);
+    });
+    ctx.restore();
+  }
+
+  // Where the rewards' numbers go (canvas pixels): next to their markers, up and to the right
+  // if free, else the first free place of a few around the marker, then a little farther out
+  // (greedy, in reward order). Free: no overlap with a label already placed nor, if it can be
+  // helped, with another marker. Recomputed only when the rewards or the canvas change; the
+  // boxes, in CSS pixels, are in the canvas's data-reward-labels.
+  const LABEL_DIRS = [[1, -1], [1, 1], [-1, -1], [-1, 1], [1, 0], [-1, 0], [0, -1], [0, 1]];
+  function rewardLabels(v, ctx, T, canvas) {
+    const dpr = T.dpr;
+    const key = `${v.rewards.length}|${canvas.width}x${canvas.height}|${T.s}`;
+    if (!(v.labels && v.labels.key === key)) v.labels = { key, boxes: placeLabels(v, ctx, T, canvas) };
+    const boxes = v.labels.boxes;
+    if (boxes !== labelsShown) {
+      labelsShown = boxes;
+      const css = (z) => Math.round((z / dpr) * 10) / 10;
+      canvas.dataset.rewardLabels = JSON.stringify(boxes.map((b) => ({
+        n: b.n, x: css(b.x), y: css(b.y), w: css(b.w), h: css(b.h), mx: css(b.mx), my: css(b.my) })));
+    }
+    return boxes;
+  }
+
+  function placeLabels(v, ctx, T, canvas) {
+    const dpr = T.dpr;
+    const half = 5.5 * dpr;   // the marker's half size
+    const gap = 1 * dpr;
+    const h = 11 * dpr;
+    const markers = v.rewards.map((r) => ({ x: T.X(r.x) - half, y: T.Y(r.y) - half, w: 2 * half, h: 2 * half }));
+    const overlap = (a, b) => Math.max(0, Math.min(a.x + a.w, b.x + b.w) - Math.max(a.x, b.x))
+      * Math.max(0, Math.min(a.y + a.h, b.y + b.h) - Math.max(a.y, b.y));
+    const boxes = [];
+    v.rewards.forEach((r, i) => {
+      const text = String(r.n);
+      const w = ctx.measureText(text).width + 3 * dpr;
+      const mx = T.X(r.x);
+      const my = T.Y(r.y);
+      // other markers this label should keep off (not those on top of its own marker)
+      const others = markers.filter((m, j) => j !== i && !overlap(m, markers[i]));
+      let best = null;
+      for (let ring = 0; ring < 3 && !(best && best.cost === 0); ring++) {
+        for (const [ux, uy] of LABEL_DIRS) {
+          const cx = mx + ux * (half + gap + w / 2 + ring * (w * 0.6 + 2 * dpr));
+          const cy = my + uy * (half + gap + h / 2 + ring * (h + 2 * dpr));
+          const box = { x: cx - w / 2, y: cy - h / 2, w, h };
+          const outside = box.x < 0 || box.y < 0 || box.x + w > canvas.width || box.y + h > canvas.height;
+          // a label hidden under another is the worst; then off the canvas; then on a marker
+          const cost = 1e6 * boxes.reduce((c, b) => c + overlap(box, b), 0)
+            + (outside ? 1e5 : 0) + others.reduce((c, m) => c + overlap(box, m), 0);
+          if (!best || cost < best.cost) best = { ...box, cost, ring };
+          if (cost === 0) break;
+        }
+      }
+      boxes.push({ n: r.n, text, x: best.x, y: best.y, w, h, mx, my, leader: best.ring > 0 });
+    });
+    return boxes;
   }
 
   function drawBall(ctx, T, x, y, j, r, dpr, dragged) {
@@ -1118,17 +1188,19 @@
       b.textContent = `Reward ${v.reports.length} read as: `;
       reading.append(b, readingText(lastReading));
     }
+    // the banner: always there (its height reserved, so that nothing below it moves when the
+    // robot becomes sure); what the robot thinks you want when it is confident, else its status
     const conf = $("confident");
     const lt = v.learned;
     const sure = !!(lt && lt.confident && !v.final && v.reports.length > 0);
-    conf.classList.toggle("hidden", !sure);
     conf.dataset.confident = sure ? "true" : "false";
-    if (sure) {
-      conf.replaceChildren(`I think you want: ${lt.describe || lt.text}.`);
-      const small = document.createElement("small");
-      small.textContent = v.kind === "live" && v.mode === "teach" ? "Press to confirm." : "Press to confirm (the teacher would).";
-      conf.append(small);
-    }
+    const confirm = v.kind === "live" && v.mode === "teach" ? "Press to confirm." : "Press to confirm (the teacher would).";
+    const guess = lt ? `I think you want: ${lt.describe || lt.text}.` : "";
+    const shown = sure ? { title: guess, note: confirm } : bannerStatus(v);
+    setBanner($("confident-text"), shown.title, shown.note);
+    // the hidden sizer holds what the banner would say if the robot were sure of its current
+    // guess: the box is as tall as the taller of the two, whichever is shown
+    setBanner($("confident-sizer"), guess || shown.title, guess ? confirm : shown.note);
     const el = $("learned");
     const result = $("execution-result");
     const ex = v.execution;
@@ -1157,6 +1229,33 @@
     }
     result.textContent = text;
     result.dataset.status = ex ? (ex.done ? "done" : "running") : "";
+  }
+
+  function setBanner(el, title, note) {
+    const t = el.firstElementChild;
+    const n = el.lastElementChild;
+    if (t.textContent !== title) t.textContent = title;
+    if (n.textContent !== note) n.textContent = note;
+  }
+
+  // what the banner says while the robot is not sure (the page's status, in words)
+  function bannerStatus(v) {
+    const who = v.kind === "live" && v.mode === "watch" ? "the teacher wants" : "you want";
+    if (v.kind === "replay") {
+      return v.final ? { title: `Replay of session ${v.replay.id} finished.`, note: "“Back to teaching” returns to the live room." }
+        : { title: `Replaying session ${v.replay.id}…`, note: "The rewards appear as they were given." };
+    }
+    if (v.execution) {
+      return v.execution.done ? { title: "Teaching is over.", note: "The robot has performed what it learned." }
+        : { title: "Teaching is over.", note: "The robot is performing what it learned…" };
+    }
+    if (v.final || finishing) return { title: "Teaching is over.", note: "The robot is about to perform what it learned." };
+    if (!v.reports.length) {
+      return { title: `Not sure yet what ${who}.`,
+        note: v.mode === "watch" ? "The simulated teacher rewards the robot." : "Reward the robot whenever it does something right." };
+    }
+    return { title: `Not sure yet what ${who}.`,
+      note: `${v.reports.length} reward${v.reports.length === 1 ? "" : "s"} so far; the robot says here when it is sure.` };
   }
 
   // ---- animation ----------------------------------------------------------------------------
