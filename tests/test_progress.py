@@ -241,6 +241,29 @@ def test_press_information_golden():
     assert binary_entropy(np.array([0.0, 1.0])).tolist() == [0.0, 0.0]
 
 
+def test_press_information_for_many_candidates_matches_one_at_a_time():
+    """Candidates scored at once (hypotheses grouped by task: run sums) agree with the
+    one-at-a-time definition, and with hypotheses in any order (bincount)."""
+    rng = np.random.default_rng(7)
+    task = np.repeat(np.arange(6), 4)
+    w = rng.dirichlet(np.ones(task.size))
+    p = rng.uniform(size=(5, task.size))
+    many = press_information(w, p, task)
+    assert many.shape == (5,)
+
+    def by_hand(row):   # the definition, with plain loops
+        pt = [w[task == k].sum() for k in range(6)]
+        py = [(w * row)[task == k].sum() / pt[k] for k in range(6)]
+
+        def h(q):
+            return 0.0 if q in (0.0, 1.0) else -q * math.log(q) - (1 - q) * math.log(1 - q)
+        return h(sum(pt[k] * py[k] for k in range(6))) - sum(pt[k] * h(py[k]) for k in range(6))
+    assert many == pytest.approx([by_hand(r) for r in p], abs=1e-12)
+    perm = rng.permutation(task.size)
+    assert press_information(w[perm], p[:, perm], task[perm]) == pytest.approx(many, abs=1e-12)
+    assert press_information(w, p[2], task) == pytest.approx(many[2], abs=1e-12)
+
+
 def test_capture_occasion_only_for_mov():
     model = small_model()
     mem = model.initial_memory(_features(snap(300.0, 500.0, 0.0)))
@@ -399,3 +422,183 @@ def test_an_orbit_keeps_the_separation_from_wrt_and_changes_the_others(held):
     assert abs(np.hypot(*(moved - balls[2])) - np.hypot(*(here - balls[2]))) > 200.0
     assert np.hypot(*(end.robot[:2] - spot)) < 1.0                 # where the controller goes
     assert b.label.startswith("carry ball 1 round ball 2" if held else "go round ball 2")
+
+
+def test_orbit_turns_are_arcs_of_at_most_a_quarter_turn():
+    from bayesteach.models.progress_acts import Kinematics, orbit_turns
+
+    k = Kinematics(orbit_arcs_mm=(300.0, 600.0))
+    assert orbit_turns(600.0, k) == pytest.approx([-0.5, 0.5, -1.0, 1.0])
+    # close to WRT the arcs are capped at a quarter turn, and one cap is offered once
+    assert orbit_turns(300.0, k) == pytest.approx([-1.0, 1.0, -math.pi / 2, math.pi / 2])
+    assert orbit_turns(150.0, k) == pytest.approx([-math.pi / 2, math.pi / 2])
+    # far from WRT at least 20 degrees, twice the controller's bearing tolerance (a turn
+    # within it would be "reached" where the robot stands), near-equal turns once
+    twenty = math.radians(20.0)
+    assert orbit_turns(900.0, k) == pytest.approx([-twenty, twenty, -2 / 3, 2 / 3])
+    assert orbit_turns(1700.0, k) == pytest.approx([-twenty, twenty])
+
+
+def test_waiting_at_a_separation_asks_whether_it_is_the_target():
+    """Holding still after bringing ball 1 to 400 mm from ball 2: a press is expected under
+    the tasks whose target is here (the finished task is rewarded while it lasts), not under
+    one whose target the ball passed on the way."""
+    from bayesteach.models.progress_acts import Kinematics, hold
+
+    model = small_model()
+
+    def at(s: float, t: float) -> StateEvent:
+        return StateEvent(t, Snapshot(np.array([s + 98.0, 0.0, math.pi]),
+                                      np.array([[s, 0.0], [0.0, 0.0]]), 1))
+    events = [at(700.0 - 30.0 * i, 0.2 * i) for i in range(11)]          # 700 -> 400 mm
+    events += [at(400.0, 2.0 + 0.2 * i) for i in range(1, 6)]             # then stays 1 s
+    eng = _engine(model, events)
+    k = Kinematics()
+    bh = hold(events[-1].snapshot, events[-1].t, k)
+    assert bh.goals == () and bh.duration_s == k.hold_s == bh.wait_s
+    assert all(s is events[-1].snapshot for _, s in bh.frames)
+    assert bh.frames[-1][0] == pytest.approx(events[-1].t + k.hold_s)
+    p = -np.expm1(model.press_log_silence(eng.context, bh))
+    task = model.task_index
+
+    def p_task(mov: int, wrt: int, sep: float) -> float:
+        pair = int(np.flatnonzero((model.pairs[:, 0] == mov) & (model.pairs[:, 1] == wrt))[0])
+        j = int(np.flatnonzero(model.separations == sep)[0])
+        return float(p[task == pair * model.separations.size + j].mean())
+
+    here, passed = p_task(1, 2, 400.0), p_task(1, 2, 600.0)
+    eps_only = -math.expm1(-0.02 * (k.hold_s + 2.0))       # mistakes over the hold and tail
+    assert passed == pytest.approx(eps_only, rel=0.05)
+    assert here > 4 * passed          # about 0.47 against 0.10
+
+
+def _silence_one_at_a_time(model, context, frames, tail_s=2.0, tasks=None):
+    """The forecast silence by its definition: one forecast, state by state (unbatched
+    features, occasions collected in time order, then summed with their delay mass)."""
+    from bayesteach.models.progress import Features, Occasions
+
+    t0 = context.t
+    t_end = frames[-1][0] + tail_s
+    recent, mem = context.recent, context.memory
+    if tasks is not None:
+        recent, mem = Occasions(recent.t, recent.occ[:, tasks]), mem.take(tasks)
+    t_prev = t0
+    for t, s in frames:
+        mem, occ = model.detect(mem, Features.of(s), t, t - t_prev, tasks)
+        recent = recent.plus(Occasions.of(0.5 * (t_prev + t), occ))
+        t_prev = t
+    mass = model._rates(recent, model.delay_cdf(t_end - recent.t) - model.delay_cdf(t0 - recent.t))
+    log_sil = -model._integral(mass, t_end - t0)
+    if tasks is None:
+        return log_sil
+    out = np.broadcast_to(-model._eps[None, None, :, None, None] * (t_end - t0),
+                          (model.n_tasks, *model.habit_shape)).copy()
+    out[tasks] = log_sil.reshape(tasks.size, *model.habit_shape)
+    return out.ravel()
+
+
+@pytest.mark.parametrize("held", [0, 1])
+def test_batched_forecasts_match_one_at_a_time(held):
+    """Every candidate of a decision, scored together, gets the silence it gets alone (the
+    selector's batch), for all tasks and for the relevant ones; ragged lengths included."""
+    from bayesteach.models.progress import Features
+    from bayesteach.models.progress_acts import behaviours
+    from bayesteach.world.physics import WorldParams
+
+    model = MODELS["progress"].for_balls(3)
+    balls = np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1100.0]])
+    events, t = [], 0.0
+    for i in range(25):              # the robot drives toward ball 1 (and takes it)
+        x = 300.0 + 16.0 * i
+        b = balls.copy()
+        h = held if i >= 20 else 0
+        if h:
+            b[0] = [x + 150.0, 800.0]
+        events.append(StateEvent(t, Snapshot(np.array([x, 800.0, 0.0]), b, h)))
+        t = round(t + 0.2, 10)
+        if i == 12:
+            events.append(SignalEvent(t - 0.1, "reward", events[-1].snapshot))
+    eng = _engine(model, events)
+    snap_now = events[-1].snapshot
+    cands = behaviours(model, eng.posterior(), eng.context, snap_now, world_params=WorldParams())
+    assert len({len(b.frames) for b in cands}) > 1          # ragged
+    batch = model.press_log_silences(eng.context, cands)
+    for b, row in zip(cands, batch, strict=True):
+        ref = _silence_one_at_a_time(model, eng.context, b.frames, tasks=b.tasks)
+        assert row == pytest.approx(ref, rel=1e-12, abs=1e-12), b.label
+    full = model.silence_log_probs(eng.context, [b.frames for b in cands[:4]])
+    for b, row in zip(cands[:4], full, strict=True):
+        assert row == pytest.approx(_silence_one_at_a_time(model, eng.context, b.frames),
+                                    rel=1e-12, abs=1e-12)
+    stacked = Features.stack([snap_now, events[3].snapshot])
+    for k, s in enumerate([snap_now, events[3].snapshot]):
+        one = Features.of(s)
+        assert np.array_equal(stacked.sep[k], one.sep)
+        assert np.array_equal(stacked.theta[k], one.theta) and stacked.held[k, 0] == one.held
+
+
+def test_an_orbit_the_controller_would_find_done_is_not_offered():
+    """A turn within the controller's bearing tolerance: the goal is reached where the robot
+    stands, so the forecast's motion would never happen (the robot would stall on it)."""
+    from bayesteach.models.progress_acts import Kinematics, orbit
+    from bayesteach.world.physics import WorldParams
+
+    wp = WorldParams()
+    balls = np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1800.0]])
+    s = Snapshot(np.array([1500.0, 1300.0, math.pi / 2]), balls, 0)
+    sep = float(np.hypot(*(s.robot[:2] - balls[1])))
+    k = Kinematics()
+    assert orbit(s, 0.0, 2, sep, math.radians(5.0), k, wp) is None
+    assert orbit(s, 0.0, 2, sep, math.radians(30.0), k, wp) is not None
+
+
+def test_the_info_selector_never_repeats_a_motion_that_left_the_robot_in_place():
+    """If the controller ends a picked goal at once (the robot did not move), picking it
+    again from the same place would stall the robot for good: the next best is picked."""
+    from bayesteach.teaching.actions import InfoSelector
+    from bayesteach.world.controller import Face
+
+    class Toy:
+        task_index = np.array([0, 1])
+
+        def behaviours(self, posterior, context, snap, world_params=None):
+            from bayesteach.models.progress_acts import Behaviour
+            return [Behaviour((Face(1),), "stuck", [], 1.0),
+                    Behaviour((Face(2),), "other", [], 1.0),
+                    Behaviour((), "wait", [], 1.0)]
+
+        def press_log_silence(self, context, b):
+            return np.log({"stuck": [0.1, 0.9], "other": [0.3, 0.7], "wait": [0.5, 0.5]}
+                          [b.label])
+
+        def learned_task(self, posterior, context):
+            from bayesteach.models.base import LearnedTask
+            return LearnedTask(1, 2, 300.0, 0.5, False)
+
+    class Post:
+        def static_probs(self):
+            return np.array([0.5, 0.5])
+
+    sel, rng = InfoSelector(), np.random.default_rng(0)
+    here = Snapshot(np.array([500.0, 500.0, 0.0]), np.array([[900.0, 500.0],
+                                                              [500.0, 900.0]]), 0)
+    assert sel.select(Post(), Toy(), None, here, rng).label == "stuck"
+    assert sel.select(Post(), Toy(), None, here, rng).label == "other"    # did not move
+    moved = Snapshot(np.array([600.0, 500.0, 0.0]), here.balls, 0)
+    assert sel.select(Post(), Toy(), None, moved, rng).label == "stuck"   # moved since
+
+
+def test_no_orbit_before_the_evidence_favours_a_pair():
+    """With a flat belief no "go round" question is offered (each is worth little, and a
+    robot circling a far ball before any press looks aimless); waiting is always offered."""
+    from bayesteach.models.progress_acts import behaviours
+    from bayesteach.world.physics import WorldParams
+
+    model = MODELS["progress"].for_balls(3)
+    balls = np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1100.0]])
+    start = Snapshot(np.array([300.0, 2500.0, 0.0]), balls, 0)
+    eng = ENGINES["collapsed"](model, start)
+    labels = [b.label for b in behaviours(model, eng.posterior(), eng.context, start,
+                                          world_params=WorldParams())]
+    assert not [x for x in labels if "round" in x]
+    assert "wait and watch" in labels and any(x.startswith("capture") for x in labels)

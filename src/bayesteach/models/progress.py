@@ -16,6 +16,7 @@ work on one ``(NT, mu, mistakes, style, delay)`` broadcast; no loop over hypothe
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -136,7 +137,7 @@ class Features:
 
     sep: np.ndarray    # (B+1, B+1) dist(a, b); sep[0, j] = D(j)
     theta: np.ndarray  # (B+1,) |Θ(j)| in radians, theta[0] = 0
-    held: int
+    held: Any          # int (a batch from :meth:`stack`: (C, 1) ints)
 
     @classmethod
     def of(cls, snap: Any) -> Features:
@@ -145,6 +146,23 @@ class Features:
         theta = np.zeros(sep.shape[0])
         theta[1:] = np.abs(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - snap.robot[2]))
         return cls(sep=sep, theta=theta, held=int(snap.held))
+
+    @classmethod
+    def stack(cls, snaps: Sequence[Any]) -> Features:
+        """The features of several snapshots at once: ``sep`` (C, B+1, B+1), ``theta``
+        (C, B+1), ``held`` (C, 1), each row as :meth:`of` computes it (the batch of
+        forecasts the selector scores together)."""
+        robot = np.stack([s.robot for s in snaps])
+        balls = np.stack([s.balls for s in snaps])
+        pts = np.concatenate([robot[:, None, :2], balls], axis=1)
+        d = pts[:, :, None, :] - pts[:, None, :, :]
+        sep = np.hypot(d[..., 0], d[..., 1])
+        rel = balls - robot[:, None, :2]
+        theta = np.zeros(sep.shape[:2])
+        theta[:, 1:] = np.abs(wrap_angle(np.arctan2(rel[..., 1], rel[..., 0])
+                                         - robot[:, 2:3]))
+        return cls(sep=sep, theta=theta,
+                   held=np.array([int(s.held) for s in snaps])[:, None])
 
 
 @dataclass(eq=False)
@@ -360,11 +378,11 @@ class Progress:
         # approaching the ball they want moved whatever the robot carries
         reach = (mov >= 1) & (held != mov)
         stage = np.where(place, PLACE, np.where(reach, REACH, OTHER))
-        s_now = f.sep[mov, wrt]
-        q = np.where(place, np.abs(s_now - sep), f.sep[0, mov])
-        th_wrt = f.theta[wrt]
+        s_now = f.sep[..., mov, wrt]
+        q = np.where(place, np.abs(s_now - sep), f.sep[..., 0, mov])
+        th_wrt = f.theta[..., wrt]
         face_place = np.where(s_now > sep, th_wrt, math.pi - th_wrt)
-        heading = np.where(reach, f.theta[mov], face_place)
+        heading = np.where(reach, f.theta[..., mov], face_place)
         err = np.where((stage == OTHER) | (place & (q <= self.params.target_mm)), np.inf,
                        heading)
         return stage, q, err, heading
@@ -381,13 +399,15 @@ class Progress:
                tasks: np.ndarray | None = None) -> tuple[Memory, np.ndarray]:
         """Occasions at a state seen at ``t``, ``dt`` after the last: memory, ``(NT, O)``.
 
-        With ``tasks``, only for those tasks (``mem`` then holds just them).
+        With ``tasks``, only for those tasks (``mem`` then holds just them). Batched features
+        (:meth:`Features.stack`, ``dt`` then (C, 1)) give a batch of memories and ``(C, NT,
+        O)`` occasions, each row as it would be alone.
         """
         p = self.params
         stage, q, err, heading = self._stage_q(f, tasks)
-        occ = np.zeros((stage.size, N_OCC))
+        occ = np.zeros((*stage.shape, N_OCC))
         changed = stage != mem.stage
-        occ[:, CAPTURE] = changed & (stage == PLACE) & (mem.stage == REACH)
+        occ[..., CAPTURE] = changed & (stage == PLACE) & (mem.stage == REACH)
         # progress: new ground, how far q fell below its best since the last press (people
         # reward improvement on what they last rewarded), within a stage, per progress_mm
         same = ~changed & (stage != OTHER)
@@ -397,14 +417,14 @@ class Progress:
         # (it backs away to take the ball farther)
         weight = np.where((stage == REACH) & (heading > self._progress_heading),
                           p.progress_off_heading, 1.0)
-        occ[:, PROGRESS] = gain * weight / p.progress_mm
+        occ[..., PROGRESS] = gain * weight / p.progress_mm
         q_best = np.where(same, np.minimum(mem.q_best, q), q)
         # facing, a rate too: new angular ground in the last face_window_deg of turning toward
         # Mov (reach) or the way that brings the separation right (place), whatever exact
         # threshold a person uses for "it looks at it now"
         a = np.minimum(err, self._face_window)
         turn = np.where(same, np.maximum(mem.a_best - a, 0.0), 0.0)
-        occ[:, FACING] = turn / self._face_window
+        occ[..., FACING] = turn / self._face_window
         a_best = np.where(same, np.minimum(mem.a_best, a), a)
         on = (stage == PLACE) & (q <= p.target_mm)
         was = mem.at_target & ~changed
@@ -416,9 +436,9 @@ class Progress:
         # and release would "arrive" at each separation it happens to be at
         q_in = np.minimum(q, p.target_mm)
         low = np.where(was, mem.q_low, np.where(changed, q_in, p.target_mm))
-        occ[:, ARRIVE] = np.where(stage == PLACE, np.maximum(low - q_in, 0.0), 0.0) \
+        occ[..., ARRIVE] = np.where(stage == PLACE, np.maximum(low - q_in, 0.0), 0.0) \
             / p.target_mm
-        occ[:, DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
+        occ[..., DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
         at_target = on | (was & (stage == PLACE) & (q <= p.target_exit_mm))
         q_low = np.where(at_target, np.minimum(low, q_in), p.target_mm)
         return Memory(stage=stage, q=q, q_best=q_best, a=a, a_best=a_best,
@@ -444,11 +464,17 @@ class Progress:
 
     def _integral(self, m: np.ndarray, dt: float) -> np.ndarray:
         """``(S,)`` integrated rate: occasion sums ``(D, NT, O)`` plus mistakes over ``dt``."""
+        return self._integrals(m[None], np.array([dt])).ravel()
+
+    def _integrals(self, m: np.ndarray, dt: np.ndarray) -> np.ndarray:
+        """``(C, NT, MU, EPS, STY, D)``: :meth:`_integral` of a batch ``(C, D, NT, O)``."""
         n_mu, n_sty = self._c.shape[:2]
-        # (MU*STY, O) @ (O, D*NT) -> (MU, STY, D, NT) -> (NT, MU, STY, D)
-        r = (self._c.reshape(n_mu * n_sty, N_OCC) @ m.transpose(2, 0, 1).reshape(N_OCC, -1))
-        r = r.reshape(n_mu, n_sty, m.shape[0], m.shape[1]).transpose(3, 0, 1, 2)
-        return (r[:, :, None] + self._eps[None, None, :, None, None] * dt).ravel()
+        n, n_d, n_t = m.shape[:3]
+        # (MU*STY, O) @ (O, C*D*NT) -> (MU, STY, C, D, NT) -> (C, NT, MU, STY, D)
+        r = (self._c.reshape(n_mu * n_sty, N_OCC) @ m.transpose(3, 0, 1, 2).reshape(N_OCC, -1))
+        r = r.reshape(n_mu, n_sty, n, n_d, n_t).transpose(2, 4, 0, 1, 3)
+        return r[:, :, :, None] + self._eps[None, None, None, :, None, None] \
+            * np.asarray(dt, dtype=float)[:, None, None, None, None, None]
 
     def prepare_watch(self, context: Context, observation: Any) -> WatchStep:
         """Silence (or not) between the last watched state and this one (section 4)."""
@@ -544,28 +570,40 @@ class Progress:
         p = self.params
         pt = self.task_probs(posterior).reshape(self.n_pairs, -1)
         pair_p = pt.sum(axis=1)
-        half = int(math.floor(p.confident_within_mm / p.sep_step_mm + 1e-9))
-        c = np.cumsum(np.pad(pt, ((0, 0), (1, 0))), axis=1)          # (pairs, n_sep + 1)
-        n = self.separations.size
-        lo = np.clip(np.arange(n) - half, 0, n)
-        hi = np.clip(np.arange(n) + half + 1, 0, n)
-        window = c[:, hi] - c[:, lo]                                  # P(pair, |sep - d| <= w)
         # the most probable pair (what the bars show), then its best separation window; the
         # joint argmax would name a less probable pair whose separation happens to be sharper
         best = int(np.argmax(pair_p))
-        j = int(np.argmax(window[best]))
+        d, in_window = self._best_window(pt[best])
         others = np.delete(pair_p, best)
         runner = float(others.max()) if others.size else 0.0
-        near = float(window[best, j] / pair_p[best])
+        near = float(in_window / pair_p[best])
         confident = (pair_p[best] >= p.confident_odds * runner
                      and near >= p.confident_mass)
         mov, wrt = (int(v) for v in self.pairs[best])
-        # the estimate inside the chosen window: its posterior mean (finer than the grid)
-        w = pt[best, lo[j]:hi[j]]
-        d = float(w @ self.separations[lo[j]:hi[j]] / w.sum()) if w.sum() > 0 else \
-            float(self.separations[j])
         return LearnedTask(mov=mov, wrt=wrt, distance_mm=d,
                            probability=float(pair_p[best]), confident=bool(confident))
+
+    def _best_window(self, p_sep: np.ndarray) -> tuple[float, float]:
+        """For one pair's (unnormalised) separation probabilities on the grid: the grid value
+        d maximising the mass within ``confident_within_mm`` of it, reported as the posterior
+        mean inside that window (finer than the grid), and that mass."""
+        p = self.params
+        half = int(math.floor(p.confident_within_mm / p.sep_step_mm + 1e-9))
+        n = self.separations.size
+        c = np.concatenate([[0.0], np.cumsum(p_sep)])
+        lo = np.clip(np.arange(n) - half, 0, n)
+        hi = np.clip(np.arange(n) + half + 1, 0, n)
+        j = int(np.argmax(c[hi] - c[lo]))
+        w = p_sep[lo[j]:hi[j]]
+        d = float(w @ self.separations[lo[j]:hi[j]] / w.sum()) if w.sum() > 0 else \
+            float(self.separations[j])
+        return d, float(c[hi[j]] - c[lo[j]])
+
+    def best_separation(self, posterior: Posterior, mov: int, wrt: int) -> float:
+        """The separation (mm) of the task (mov, wrt) most probably right to within
+        ``confident_within_mm``, as :meth:`learned_task` reports it for the best pair."""
+        _, p_sep = self.separation_curve(posterior, mov, wrt)
+        return self._best_window(p_sep)[0]
 
     def separation_curve(self, posterior: Posterior, mov: int | None = None,
                          wrt: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -609,26 +647,57 @@ class Progress:
         With ``tasks`` (sorted task indices), only hypotheses of those tasks are computed; the
         others get the mistakes-only value.
         """
+        return self.silence_log_probs(context, [frames], tail_s, tasks)[0]
+
+    def silence_log_probs(self, context: Context, forecasts: Sequence[list[tuple[float, Any]]],
+                          tail_s: float = 2.0, tasks: np.ndarray | None = None) -> np.ndarray:
+        """``(C, S)``: :meth:`silence_log_prob` of each of C forecasts, computed together (one
+        pass of the occasion detector per forecast step for the whole batch)."""
         t0 = context.t if context.t is not None else 0.0
-        t_end = (frames[-1][0] if frames else t0) + tail_s
+        n = len(forecasts)
+        lengths = np.array([len(f) for f in forecasts])
+        t_end = np.array([(f[-1][0] if f else t0) for f in forecasts]) + tail_s   # (C,)
         recent, mem = context.recent, context.memory
         if tasks is not None:
             recent = Occasions(recent.t, recent.occ[:, tasks])
             mem = mem.take(tasks)
-        t_prev = t0
-        for t, snap in frames:
-            mem, occ = self.detect(mem, Features.of(snap), t, t - t_prev, tasks)
-            recent = recent.plus(Occasions.of(0.5 * (t_prev + t), occ))
-            t_prev = t
-        mass = self._rates(recent, self.delay_cdf(t_end - recent.t)
-                           - self.delay_cdf(t0 - recent.t))
-        log_sil = -self._integral(mass, t_end - t0)
+        n_tasks = recent.occ.shape[1]
+        n_delay = self._cdf_mass.size
+
+        def window(t_occ: np.ndarray) -> np.ndarray:
+            """(C, ..., D): the delay mass of an occasion at ``t_occ`` inside (t0, t_end]."""
+            te = t_end.reshape(-1, *([1] * (t_occ.ndim - 1)))
+            return self.delay_cdf(te - t_occ) - self.delay_cdf(t0 - t_occ)
+
+        # the occasions already seen: their delay mass still to come, (C, D, NT, O)
+        if recent.t.size:
+            vals = window(np.broadcast_to(recent.t, (n, recent.t.size)))    # (C, W, D)
+            mass = (vals.transpose(0, 2, 1) @ recent.occ.reshape(recent.t.size, -1)
+                    ).reshape(n, n_delay, n_tasks, N_OCC)
+        else:
+            mass = np.zeros((n, n_delay, n_tasks, N_OCC))
+        t_prev = np.full(n, t0)
+        some = next((f[0][1] for f in forecasts if f), None)
+        for i in range(int(lengths.max(initial=0))):
+            # a forecast that has ended repeats its last state with dt = 0 (an empty one, any
+            # state): its occasions are masked out
+            live = i < lengths
+            at = [f[min(i, len(f) - 1)] if f else (t0, some) for f in forecasts]
+            t_i = np.where(live, [a[0] for a in at], t_prev)
+            snaps = [a[1] for a in at]
+            mem, occ = self.detect(mem, Features.stack(snaps), float(t_i.max()),
+                                   (t_i - t_prev)[:, None], tasks)
+            occ = occ * live[:, None, None]
+            mass += window(0.5 * (t_prev + t_i))[:, :, None, None] * occ[:, None]
+            t_prev = t_i
+        log_sil = -self._integrals(mass, t_end - t0)                 # (C, NT', MU, EPS, ...)
         if tasks is None:
-            return log_sil
-        out = np.broadcast_to(-self._eps[None, None, :, None, None] * (t_end - t0),
-                              (self.n_tasks, *self.habit_shape)).copy()
-        out[tasks] = log_sil.reshape(tasks.size, *self.habit_shape)
-        return out.ravel()
+            return log_sil.reshape(n, -1)
+        out = np.broadcast_to(-self._eps[None, None, None, :, None, None]
+                              * (t_end - t0)[:, None, None, None, None, None],
+                              (n, self.n_tasks, *self.habit_shape)).copy()
+        out[:, tasks] = log_sil
+        return out.reshape(n, -1)
 
     @property
     def task_index(self) -> np.ndarray:
@@ -654,6 +723,20 @@ class Progress:
     def press_log_silence(self, context: Context, behaviour: Any) -> np.ndarray:
         """``(S,)`` log P(no press | hypothesis) if the robot does ``behaviour``."""
         return self.silence_log_prob(context, behaviour.frames, tasks=behaviour.tasks)
+
+    def press_log_silences(self, context: Context, behaviours: Sequence[Any]) -> np.ndarray:
+        """``(C, S)``: :meth:`press_log_silence` of each behaviour, batched where they
+        forecast the same tasks (the candidates of one decision do)."""
+        out = np.empty((len(behaviours), self.static_values.shape[0]))
+        groups: dict[Any, list[int]] = {}
+        for i, b in enumerate(behaviours):
+            key = None if b.tasks is None else b.tasks.tobytes()
+            groups.setdefault(key, []).append(i)
+        for idx in groups.values():
+            tasks = behaviours[idx[0]].tasks
+            out[idx] = self.silence_log_probs(context, [behaviours[i].frames for i in idx],
+                                              tasks=tasks)
+        return out
 
     # ---- internals ------------------------------------------------------------------------
     def _snapshot(self, observation: Any) -> Snapshot:

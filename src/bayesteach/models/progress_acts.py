@@ -17,10 +17,20 @@ import numpy as np
 
 from ..geometry import wrap_angle
 from ..snapshot import Snapshot
-from ..world.controller import Approach, Capture, Carry, Face, Goal, Release, bearing_spot
+from ..world.controller import (
+    Approach,
+    Capture,
+    Carry,
+    Face,
+    Goal,
+    GoalStatus,
+    Release,
+    bearing_spot,
+    status,
+)
 from ..world.physics import WorldParams
 
-__all__ = ["Behaviour", "Kinematics", "behaviours"]
+__all__ = ["Behaviour", "Kinematics", "behaviours", "hold", "orbit_turns"]
 
 
 @dataclass(frozen=True)
@@ -40,8 +50,14 @@ class Kinematics:
     max_frames: int = 15            # forecast at most this far ahead (6 s)
     min_carry_mm: float = 90.0
     min_approach_mm: float = 160.0
-    #: carrying round WRT at one separation: how far round (rad) the candidates go
-    orbit_turns: tuple[float, ...] = (-math.pi / 2, -math.pi / 4, math.pi / 4, math.pi / 2)
+    #: going round WRT at one separation: how far round the candidates go (mm of arc, at
+    #: most a quarter turn): far enough that the separation from another ball changes by more
+    #: than a person's "close enough", short enough to ask the question in a few seconds
+    orbit_arcs_mm: tuple[float, ...] = (300.0, 600.0)
+    orbit_min_turn: float = math.radians(20.0)
+    #: waiting and watching: after a press at what may be the target, a person who means it
+    #: presses again while the robot stays; one who meant "on the way" stays silent
+    hold_s: float = 3.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,7 +188,10 @@ def orbit(snap: Snapshot, t0: float, wrt: int, sep: float, turn: float, k: Kinem
         goal = Approach(wrt, max(sep, k.min_approach_mm), bearing)
         what = "go"
     spot = bearing_spot(snap, goal, params)
-    if spot is None:
+    # the controller may find a free spot within its bearing tolerance of where the robot
+    # already is: then the goal is reached at once and the forecast's motion never happens
+    # (a candidate that does nothing while its forecast moves would be picked again forever)
+    if spot is None or status(snap, goal, params) is not GoalStatus.RUNNING:
         return None
     poses = _poses(snap.robot, spot, w, k, speed=k.place_speed_mm_s, held=bool(h))
     return _behaviour((goal,), f"{what} round ball {wrt} at {sep:.0f} mm",
@@ -199,6 +218,27 @@ def release(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
     frames = [(t0 + (i + 1) * k.frame_s, Snapshot.trusted(p, balls, 0))
               for i, p in enumerate(poses)]
     return _behaviour((Release(),), f"put down ball {snap.held}", frames, k)
+
+
+def hold(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
+    """Stay where it is for ``k.hold_s`` (the whole behaviour is the wait)."""
+    steps = [i * k.frame_s for i in range(1, int(k.hold_s / k.frame_s + 1e-9) + 1)]
+    if not steps or steps[-1] < k.hold_s - 1e-9:
+        steps.append(k.hold_s)
+    frames = [(t0 + dt, snap) for dt in steps]
+    return Behaviour(goals=(), label="wait and watch", frames=frames, duration_s=k.hold_s,
+                     wait_s=k.hold_s)
+
+
+def orbit_turns(sep: float, k: Kinematics) -> list[float]:
+    """The angles (rad, either way round) of the orbit candidates at separation ``sep``."""
+    out: list[float] = []
+    for arc in k.orbit_arcs_mm:
+        # at least 20 degrees: the controller's bearing tolerance is 10
+        a = min(math.pi / 2, max(arc / max(sep, 1.0), k.orbit_min_turn))
+        if all(abs(a - b) > math.radians(5.0) for b in out):
+            out.append(a)
+    return [s * a for a in out for s in (-1.0, 1.0)]
 
 
 def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
@@ -277,15 +317,26 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
             for s in sep_probes(held, j, now):
                 out.append(carry(snap, t0, j, s, k))
         out.append(release(snap, t0, k))
-    # round the most probable WRT, at the separation it has (the target's, if it is far from
-    # it): the same spot can be the target for several pairs; elsewhere on the circle only
-    # the right pair's target is still met
-    if held == lt.mov and lt.wrt >= 1 and world_params is not None:
+    # round WRT at one separation: the same spot can be the target for several pairs;
+    # elsewhere on the circle only the right pair's target is still met. Round the two most
+    # probable WRTs for what the robot moves now (the held ball, or itself), at the
+    # separation it has (after a press there: is it this pair's target?) and at the pair's
+    # best guess of its separation when that is elsewhere (as the learned task reports it)
+    if world_params is not None and worth(held):
         here = snap.balls[held - 1] if held else snap.robot[:2]
-        now = float(np.hypot(*(here - snap.balls[lt.wrt - 1])))
-        sep = now if abs(now - median) <= k.sweep_step_mm else median
-        for turn in k.orbit_turns:
-            bh = orbit(snap, t0, lt.wrt, sep, turn, k, world_params)
-            if bh is not None:
-                out.append(bh)
+        # [choice] only for pairs the presses and silences have made more probable than a
+        # priori: with a flat belief every question is worth little, and circling a far ball
+        # before any press looks aimless to a teacher (seen in the browser trial)
+        rows = [r for r in np.argsort(-p_pair) if model.pairs[r, 0] == held
+                and p_pair[r] >= max(relevant, 1.5 / model.n_pairs)][:2]
+        for r in rows:
+            wrt = int(model.pairs[r, 1])
+            now = float(np.hypot(*(here - snap.balls[wrt - 1])))
+            guess = model.best_separation(posterior, held, wrt)
+            for sep in [now] if abs(now - guess) <= k.sweep_step_mm else [now, guess]:
+                for turn in orbit_turns(sep, k):
+                    bh = orbit(snap, t0, wrt, sep, turn, k, world_params)
+                    if bh is not None:
+                        out.append(bh)
+    out.append(hold(snap, t0, k))
     return [replace(bh, tasks=tasks) for bh in out]

@@ -23,6 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ..geometry import wrap_angle
 from ..inference import Posterior
 from ..registry import Registry
 from ..snapshot import Snapshot
@@ -80,7 +81,7 @@ def binary_entropy(p: np.ndarray) -> np.ndarray:
     return np.nan_to_num(h, nan=0.0)
 
 
-def press_information(weights: np.ndarray, p_press: np.ndarray, task: np.ndarray) -> float:
+def press_information(weights: np.ndarray, p_press: np.ndarray, task: np.ndarray):
     """Mutual information (nats) between the task and "press / silence".
 
     ``I(task; Y) = H(Y) - sum_task P(task) H(Y | task)``, the teacher's habits marginalised
@@ -89,17 +90,33 @@ def press_information(weights: np.ndarray, p_press: np.ndarray, task: np.ndarray
     Parameters
     ----------
     weights : (S,) ndarray, posterior probabilities of the static hypotheses
-    p_press : (S,) ndarray, P(at least one press | hypothesis)
+    p_press : (S,) or (C, S) ndarray, P(at least one press | hypothesis), for one candidate
+        behaviour or for C of them
     task : (S,) ndarray of int, the task each hypothesis belongs to
+
+    Returns
+    -------
+    float for one candidate, (C,) ndarray for C
     """
-    n = int(task.max()) + 1
-    w_task = np.bincount(task, weights=weights, minlength=n)
-    p_task = np.bincount(task, weights=weights * p_press, minlength=n)
+    p = np.asarray(p_press, dtype=float)
+    one = p.ndim == 1
+    p = np.atleast_2d(p)
+    task = np.asarray(task)
+    if task.size > 1 and np.all(task[1:] >= task[:-1]):
+        # hypotheses grouped by task (the models' layout): sum each run, all candidates at once
+        starts = np.flatnonzero(np.r_[True, task[1:] != task[:-1]])
+        w_task = np.add.reduceat(weights, starts)
+        p_task = np.add.reduceat(p * weights, starts, axis=1)
+    else:
+        n = int(task.max()) + 1
+        w_task = np.bincount(task, weights=weights, minlength=n)
+        p_task = np.stack([np.bincount(task, weights=weights * row, minlength=n) for row in p])
     live = w_task > 0
     p_cond = np.where(live, p_task / np.where(live, w_task, 1.0), 0.0)
     total = float(w_task.sum())
-    return float(binary_entropy(np.array(p_task.sum() / total))
-                 - (w_task * binary_entropy(p_cond)).sum() / total)
+    info = binary_entropy(p_task.sum(axis=1) / total) \
+        - (w_task * binary_entropy(p_cond)).sum(axis=1) / total
+    return float(info[0]) if one else info
 
 
 class InfoSelector:
@@ -119,6 +136,7 @@ class InfoSelector:
             raise ValueError(f"exploit_bonus must be a number >= 0, got {exploit_bonus!r}")
         self.exploit_bonus = float(exploit_bonus)
         self.last_scores: list[tuple[str, float]] = []
+        self._last: tuple[str, Snapshot] | None = None   # the last motion picked, from where
 
     def select(self, posterior: Posterior, model: Any, context: Any, snap: Snapshot,
                rng: np.random.Generator, *, world_params: Any = None) -> Plan:
@@ -138,17 +156,30 @@ class InfoSelector:
         # information about the task at the resolution the model says matters (its
         # decision_index when it has one: no reward for splitting hairs), else every task
         task = getattr(model, "decision_index", model.task_index)
-        scores = []
-        for b in options:
-            p_press = -np.expm1(model.press_log_silence(context, b))
-            gain = press_information(w, p_press, task) / max(b.duration_s, 0.5)
-            scores.append(gain * (1.0 + self.exploit_bonus) if b.exploit else gain)
-        scores_a = np.asarray(scores)
+        batch = getattr(model, "press_log_silences", None)
+        log_sil = batch(context, options) if batch is not None else \
+            np.stack([model.press_log_silence(context, b) for b in options])
+        p_press = -np.expm1(log_sil)
+        gain = press_information(w, p_press, task) \
+            / np.maximum([b.duration_s for b in options], 0.5)
+        scores_a = gain * np.where([b.exploit for b in options], 1.0 + self.exploit_bonus, 1.0)
+        if self._last is not None and _same_place(self._last[1], snap):
+            # the motion picked last time left the robot where it was (its goal was done or
+            # failed at once): never pick it again from here, or the robot stalls for good
+            scores_a = np.where([b.label == self._last[0] and bool(b.goals) for b in options],
+                                -np.inf, scores_a)
         best = np.flatnonzero(scores_a >= scores_a.max() * (1 - 1e-12))
         pick = options[int(best[0]) if best.size == 1 else int(rng.choice(best))]
         self.last_scores = [(b.label, float(x)) for b, x in zip(options, scores_a, strict=True)]
+        self._last = (pick.label, snap) if pick.goals else None
         return Plan(goals=pick.goals, label=pick.label, wait_s=pick.wait_s,
                     horizon_s=pick.horizon_s, speed_limit=pick.speed_mm_s)
+
+
+def _same_place(a: Snapshot, b: Snapshot, mm: float = 10.0, rad: float = 0.05) -> bool:
+    """The robot has not moved (nor turned, nor taken or left a ball) between ``a`` and ``b``."""
+    return (a.held == b.held and float(np.hypot(*(a.robot[:2] - b.robot[:2]))) < mm
+            and abs(float(wrap_angle(a.robot[2] - b.robot[2]))) < rad)
 
 
 #: action selectors by name: ``SELECTORS["info"]()``
