@@ -602,3 +602,65 @@ def test_no_orbit_before_the_evidence_favours_a_pair():
                                           world_params=WorldParams())]
     assert not [x for x in labels if "round" in x]
     assert "wait and watch" in labels and any(x.startswith("capture") for x in labels)
+
+
+def test_with_nothing_worth_asking_the_robot_acts_out_its_best_guess():
+    """Below min_info nats/s for every candidate the exploit is picked, not the best of
+    nothing (a robot waiting on a belief that waiting cannot change stands still for good)."""
+    from bayesteach.models.base import LearnedTask
+    from bayesteach.models.progress_acts import Behaviour
+    from bayesteach.teaching.actions import InfoSelector
+    from bayesteach.world.controller import Face, Release
+
+    class Toy:
+        task_index = np.array([0, 1])
+
+        def behaviours(self, posterior, context, snap, world_params=None):
+            return [Behaviour((), "wait", [], 1.0),
+                    Behaviour((Release(),), "put down", [], 1.0, exploit=True),
+                    Behaviour((Face(2),), "face", [], 1.0)]
+
+        def press_log_silence(self, context, b):
+            p = {"wait": 1e-4, "put down": 0.0, "face": 0.0}[b.label]   # I ~ 5e-5 nats/s
+            return np.log1p(-np.array([p, 0.0]))
+
+        def learned_task(self, posterior, context):
+            return LearnedTask(0, 2, 300.0, 0.98, False)
+
+    class Post:
+        def static_probs(self):
+            return np.array([0.5, 0.5])
+
+    here = Snapshot(np.array([500.0, 500.0, 0.0]), np.array([[650.0, 500.0],
+                                                              [500.0, 900.0]]), 1)
+    rng = np.random.default_rng(0)
+    assert InfoSelector().select(Post(), Toy(), None, here, rng).label == "put down"
+    assert InfoSelector(min_info=0.0).select(Post(), Toy(), None, here, rng).label == "wait"
+    with pytest.raises(ValueError, match="min_info"):
+        InfoSelector(min_info=-1.0)
+
+
+def test_the_robot_itself_with_a_ball_in_the_ring_puts_it_down_first():
+    """The most probable task is the robot alone (mov = 0) and it holds a ball: letting go is
+    the task's next step (the exploit), not one probe among others."""
+    from bayesteach.models.progress_acts import behaviours
+    from bayesteach.world.physics import WorldParams
+
+    model = MODELS["progress"].for_balls(3)
+    balls = np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1100.0]])
+    t, events = 0.0, []
+    for i in range(20):                      # the robot alone drives toward ball 3, pressed
+        events.append(StateEvent(t, Snapshot(np.array([1500.0 + 30 * i, 600.0, 0.0]),
+                                             balls, 0)))
+        t = round(t + 0.2, 10)
+        if i in (6, 12, 18):
+            events.append(SignalEvent(t - 0.1, "reward", events[-1].snapshot))
+    eng = _engine(model, events)
+    assert model.learned_task(eng.posterior()).mov == 0
+    held = balls.copy()
+    held[1] = [2220.0, 600.0]
+    snap_h = Snapshot(np.array([2070.0, 600.0, 0.0]), held, 2)
+    cands = behaviours(model, eng.posterior(), eng.context, snap_h, world_params=WorldParams())
+    ex = [b for b in cands if b.exploit]
+    assert [b.label for b in ex] == ["put down ball 2"]
+    assert sum(b.label.startswith("put down") for b in cands) == 1

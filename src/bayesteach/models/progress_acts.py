@@ -210,14 +210,14 @@ def approach(snap: Snapshot, t0: float, ball: int, dist: float, k: Kinematics,
                       _forecast(snap, t0, poses, snap.held, k), k, exploit, speed)
 
 
-def release(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
+def release(snap: Snapshot, t0: float, k: Kinematics, exploit: bool = False) -> Behaviour:
     x, y, h = snap.robot
     back = np.array([x - 100 * math.cos(h), y - 100 * math.sin(h)])
     poses = _poses(snap.robot, back, None, k, reverse=True)
     balls = snap.balls
     frames = [(t0 + (i + 1) * k.frame_s, Snapshot.trusted(p, balls, 0))
               for i, p in enumerate(poses)]
-    return _behaviour((Release(),), f"put down ball {snap.held}", frames, k)
+    return _behaviour((Release(),), f"put down ball {snap.held}", frames, k, exploit)
 
 
 def hold(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
@@ -293,6 +293,8 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
         now = float(np.hypot(*(snap.balls[lt.wrt - 1] - snap.robot[:2])))
         out.append(approach(snap, t0, lt.wrt, median, k,
                             exploit=abs(now - median) > k.sweep_step_mm / 2))
+    else:       # the robot itself, with a ball in the ring: its first step is to let go
+        out.append(release(snap, t0, k, exploit=True))
     # probes
     if held == 0:
         for j in range(1, b + 1):
@@ -316,7 +318,8 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
             now = float(np.hypot(*(snap.balls[held - 1] - snap.balls[j - 1])))
             for s in sep_probes(held, j, now):
                 out.append(carry(snap, t0, j, s, k))
-        out.append(release(snap, t0, k))
+        if lt.mov != 0:             # (for mov = 0 it is the exploit, above)
+            out.append(release(snap, t0, k))
     # round WRT at one separation: the same spot can be the target for several pairs;
     # elsewhere on the circle only the right pair's target is still met. Round the two most
     # probable WRTs for what the robot moves now (the held ball, or itself), at the

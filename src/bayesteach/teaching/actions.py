@@ -125,16 +125,23 @@ class InfoSelector:
     Each candidate behaviour ``b`` (from ``model.behaviours``) is scored
     ``I(task; press during b) / duration(b)``; the model's own proposal of acting out its
     most probable task gets ``(1 + exploit_bonus)`` times its score, so the teacher sees
-    progress to reward. When the model is confident it shows the task (``Plan.showing``).
+    progress to reward. When no score reaches ``min_info`` (nats per second) nothing is worth
+    asking and it acts the most probable task out (it never stands still on a belief that
+    waiting will not change). When the model is confident it shows the task
+    (``Plan.showing``).
     """
 
     name = "info"
     samples_type_histories = False
 
-    def __init__(self, exploit_bonus: float = 0.5) -> None:
+    def __init__(self, exploit_bonus: float = 0.5, min_info: float = 1e-4) -> None:
         if not (isinstance(exploit_bonus, int | float) and exploit_bonus >= 0):
             raise ValueError(f"exploit_bonus must be a number >= 0, got {exploit_bonus!r}")
+        if not (isinstance(min_info, int | float) and min_info >= 0):
+            raise ValueError(f"min_info must be a number >= 0, got {min_info!r}")
         self.exploit_bonus = float(exploit_bonus)
+        #: nats per second below which no candidate counts as a question worth asking
+        self.min_info = float(min_info)
         self.last_scores: list[tuple[str, float]] = []
         self._last: tuple[str, Snapshot] | None = None   # the last motion picked, from where
 
@@ -168,7 +175,13 @@ class InfoSelector:
             # failed at once): never pick it again from here, or the robot stalls for good
             scores_a = np.where([b.label == self._last[0] and bool(b.goals) for b in options],
                                 -np.inf, scores_a)
-        best = np.flatnonzero(scores_a >= scores_a.max() * (1 - 1e-12))
+        exploit = [i for i, b in enumerate(options) if b.exploit and np.isfinite(scores_a[i])]
+        if scores_a.max() < self.min_info and exploit:
+            # nothing is worth asking: act the most probable task out (waiting, or any probe,
+            # would hold the robot still for as long as the belief stays where it is)
+            best = np.array(exploit[:1])
+        else:
+            best = np.flatnonzero(scores_a >= scores_a.max() * (1 - 1e-12))
         pick = options[int(best[0]) if best.size == 1 else int(rng.choice(best))]
         self.last_scores = [(b.label, float(x)) for b, x in zip(options, scores_a, strict=True)]
         self._last = (pick.label, snap) if pick.goals else None
