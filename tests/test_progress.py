@@ -664,3 +664,28 @@ def test_the_robot_itself_with_a_ball_in_the_ring_puts_it_down_first():
     ex = [b for b in cands if b.exploit]
     assert [b.label for b in ex] == ["put down ball 2"]
     assert sum(b.label.startswith("put down") for b in cands) == 1
+
+
+def test_capturing_another_ball_forecasts_putting_the_held_one_down_first():
+    """The controller lets go of the held ball before it drives to another one: the forecast
+    must not carry the held ball along (it read a capture as a sweep of the held ball's
+    separations, and the robot swapped two balls for minutes)."""
+    from bayesteach.models.progress_acts import Kinematics, capture
+    from bayesteach.world.controller import Capture, execute
+    from bayesteach.world.physics import WorldParams, WorldState, observe
+
+    wp = WorldParams()
+    balls = np.array([[1000.0, 1000.0], [2000.0, 1600.0], [600.0, 2400.0]])
+    robot = np.array([850.0, 1000.0, 0.0])
+    balls_held = balls.copy()
+    balls_held[0] = robot[:2] + [wp.ring_distance, 0.0]
+    s = Snapshot(robot, balls_held, 1)
+    b = capture(s, 0.0, 2, Kinematics())
+    assert b.goals == (Capture(2),)
+    assert all(np.allclose(f.balls[0], balls_held[0]) for _, f in b.frames)   # left there
+    assert [f.held for _, f in b.frames[:-1]] == [0] * (len(b.frames) - 1)
+    assert b.frames[-1][1].held == 2 or len(b.frames) == Kinematics().max_frames
+    # and that is what the controller does: ball 1 stays within a few cm of where it was
+    end, _ = execute(WorldState(robot=robot, balls=balls_held, held=1), Capture(2), wp,
+                     timeout=30.0)
+    assert np.hypot(*(observe(end, wp).balls[0] - balls_held[0])) < 150.0

@@ -145,14 +145,20 @@ def face(snap: Snapshot, t0: float, ball: int, k: Kinematics) -> Behaviour:
 
 def capture(snap: Snapshot, t0: float, ball: int, k: Kinematics,
             exploit: bool = False) -> Behaviour:
+    first: list[tuple[float, Any]] = []
+    if snap.held not in (0, ball):
+        # the controller puts the held ball down first (it does not carry it along): the
+        # forecast backs away from it, then drives from there with an empty ring
+        first = release(snap, t0, k).frames
+        t0, snap = first[-1]
     b = snap.balls[ball - 1]
     d = b - snap.robot[:2]
     n = float(np.hypot(*d))
     stop = b - d / max(n, 1e-9) * k.ring_mm
     poses = _poses(snap.robot, stop, None, k)
-    frames = _forecast(snap, t0, poses, 0 if snap.held == ball else snap.held, k,
-                       held_at_end=ball)
-    return _behaviour((Capture(ball),), f"capture ball {ball}", frames, k, exploit)
+    frames = _forecast(snap, t0, poses, 0, k, held_at_end=ball)
+    return _behaviour((Capture(ball),), f"capture ball {ball}", (first + frames)[: k.max_frames],
+                      k, exploit)
 
 
 def carry(snap: Snapshot, t0: float, wrt: int, sep: float, k: Kinematics,
