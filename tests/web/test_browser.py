@@ -287,18 +287,25 @@ def test_teaching_through_the_camera_shows_its_view(page, tmp_path):
         page.goto("about:blank")   # the page stops asking for frames before the server stops
 
 
-def force_confident_from(page, signal: int) -> None:
-    """Route the page's websocket through the test: from reward ``signal`` on, the server's
-    learned task is marked ``confident`` (the banner shows; no model has to get there)."""
+def force_confident_from(page, signal: int, until: int | None = None) -> None:
+    """Route the page's websocket through the test: from reward ``signal`` on (to ``until``),
+    the server's learned task is marked ``confident``, in the reward's message and in the
+    frames' beliefs after it (the banner shows; no model has to get there)."""
+    last = until if until is not None else 10**9
+    seen = {"n": 0}
+
     def route(ws):
         server = ws.connect_to_server()
 
         def from_server(message):
-            if isinstance(message, str) and '"signal"' in message:
+            if isinstance(message, str) and ('"signal"' in message or '"belief"' in message):
                 msg = json.loads(message)
-                if msg.get("type") == "signal" and msg.get("learned") \
-                        and msg["report"]["signal"] >= signal:
-                    msg["learned"]["confident"] = True
+                if msg.get("type") == "signal" and msg.get("report"):
+                    seen["n"] = msg["report"]["signal"]
+                learned = msg.get("learned") if msg.get("type") == "signal" else \
+                    (msg.get("belief") or {}).get("learned")
+                if learned and signal <= seen["n"] <= last:
+                    learned["confident"] = True
                     message = json.dumps(msg)
             ws.send(message)
 
@@ -345,10 +352,60 @@ def test_the_confidence_banner_moves_nothing_when_it_appears(browser, server, wi
         tops = page.evaluate("window.__tops")
         sure = [t[0] == "true" for t in tops]
         flip = sure.index(True)
-        assert flip > 0 and all(sure[flip:])
+        assert flip > 0 and all(sure[flip:]), [t for t in tops[flip:] if t[0] != "true"][:5]
         before, after = tops[flip - 1], tops[flip]
         assert after[1:] == before[1:], (before, after)   # the frame it appeared: nothing moved
         assert {t[1] for t in tops} == {tops[0][1]}       # the learned card never moved
+    finally:
+        page.close()
+
+
+def test_the_banner_does_not_flicker_when_the_robot_is_just_sure(browser, server):
+    # the third trial: "I think you want: ..." came and went from one frame to the next
+    # while the odds hovered about 20x; it now stays 2 s of session time after the last
+    # confident moment (for the same guess), then gives way to the robot's status
+    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    held: dict = {}
+
+    def route(ws):      # reward 2: sure; after it: the same guess, just short of sure
+        srv = ws.connect_to_server()
+
+        def from_server(message):
+            if isinstance(message, str) and ('"signal"' in message or '"belief"' in message):
+                msg = json.loads(message)
+                sig = msg.get("type") == "signal" and msg.get("report")
+                learned = msg.get("learned") if msg.get("type") == "signal" else \
+                    (msg.get("belief") or {}).get("learned")
+                if sig and msg["report"]["signal"] == 2 and learned:
+                    learned["confident"] = True
+                    held.update(learned)
+                elif learned and held:
+                    learned.update({**held, "confident": False})
+                message = json.dumps(msg)
+            ws.send(message)
+
+        srv.on_message(from_server)
+
+    try:
+        page.route_web_socket(re.compile(r"/ws(\?|$)"), route)
+        page.goto(f"{server.base_url}/?seed=5&layout=paper&speed=1")
+        expect(page.get_by_test_id("mode")).to_have_text("teaching")
+        banner = page.get_by_test_id("confident")
+        count = page.get_by_test_id("signal-count")
+        for i in (1, 2):
+            page.wait_for_timeout(300)
+            page.keyboard.press("Space")
+            expect(count).to_have_text(str(i))
+        expect(banner).to_have_attribute("data-confident", "true")
+        t_sure = float(page.get_by_test_id("time").text_content())
+        page.keyboard.press("Space")           # reward 3: not confident any more
+        expect(count).to_have_text("3")
+        t3 = float(page.get_by_test_id("time").text_content())
+        if t3 - t_sure < 1.5:                  # still within the hold: shown
+            expect(banner).to_have_attribute("data-confident", "true")
+        expect(banner).to_have_attribute("data-confident", "false", timeout=10_000)
+        assert float(page.get_by_test_id("time").text_content()) - t_sure >= 1.9
+        expect(banner).to_contain_text("Not sure yet")
     finally:
         page.close()
 

@@ -31,6 +31,8 @@
   let refreshTimer = null;
   let pickedModel = null;  // the model picker's value: the model of the next room
   let panelKey = "";       // which panels are built (names and kinds)
+  let bannerHeld = null;   // the last confident frame's guess {mov, wrt, d, guess} and time t
+  const BANNER_HOLD_S = 2.0;
   let labelsShown = null;  // the reward labels last written to the room canvas's data-reward-labels
 
   // A view is everything the page draws: the room now, the trails, the rewards, the
@@ -1192,11 +1194,23 @@
     // robot becomes sure); what the robot thinks you want when it is confident, else its status
     const conf = $("confident");
     const lt = v.learned;
-    const sure = !!(lt && lt.confident && !v.final && v.reports.length > 0);
+    const guess = lt ? `I think you want: ${lt.describe || lt.text}.` : "";
+    const t = v.now ? v.now.t : 0;
+    const sureNow = !!(lt && lt.confident && !v.final && v.reports.length > 0);
+    // the odds hover about the 20x threshold for a while: keep the banner for
+    // BANNER_HOLD_S of session time after the last confident frame, for the same guess,
+    // rather than let it flicker on and off from one frame to the next
+    // the same guess: the same pair, the separation within 50 mm (it moves a little per frame)
+    const same = (h) => !!lt && h.mov === lt.mov && h.wrt === lt.wrt
+      && Math.abs((h.d || 0) - (lt.distance_mm || 0)) <= 50;
+    if (sureNow) bannerHeld = { mov: lt.mov, wrt: lt.wrt, d: lt.distance_mm, guess, t };
+    const sure = sureNow || (!!bannerHeld && same(bannerHeld) && !v.final
+                             && t >= bannerHeld.t && t - bannerHeld.t < BANNER_HOLD_S);
+    if (!sure) bannerHeld = null;
     conf.dataset.confident = sure ? "true" : "false";
     const confirm = v.kind === "live" && v.mode === "teach" ? "Press to confirm." : "Press to confirm (the teacher would).";
-    const guess = lt ? `I think you want: ${lt.describe || lt.text}.` : "";
-    const shown = sure ? { title: guess, note: confirm } : bannerStatus(v);
+    const shown = sure ? { title: sureNow ? guess : bannerHeld.guess, note: confirm }
+      : bannerStatus(v);
     setBanner($("confident-text"), shown.title, shown.note);
     // the hidden sizer holds what the banner would say if the robot were sure of its current
     // guess: the box is as tall as the taller of the two, whichever is shown
