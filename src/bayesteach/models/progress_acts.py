@@ -18,6 +18,7 @@ import numpy as np
 from ..geometry import wrap_angle
 from ..snapshot import Snapshot
 from ..world.controller import (
+    DEFAULT_TUNING,
     Approach,
     Capture,
     Carry,
@@ -54,7 +55,8 @@ class Kinematics:
     #: most a quarter turn): far enough that the separation from another ball changes by more
     #: than a person's "close enough", short enough to ask the question in a few seconds
     orbit_arcs_mm: tuple[float, ...] = (300.0, 600.0)
-    orbit_min_turn: float = math.radians(20.0)
+    #: twice the controller's bearing tolerance: a smaller turn may be "reached" in place
+    orbit_min_turn: float = 2 * DEFAULT_TUNING.bearing_tolerance
     #: waiting and watching: after a press at what may be the target, a person who means it
     #: presses again while the robot stays; one who meant "on the way" stays silent
     hold_s: float = 3.0
@@ -240,7 +242,6 @@ def orbit_turns(sep: float, k: Kinematics) -> list[float]:
     """The angles (rad, either way round) of the orbit candidates at separation ``sep``."""
     out: list[float] = []
     for arc in k.orbit_arcs_mm:
-        # at least 20 degrees: the controller's bearing tolerance is 10
         a = min(math.pi / 2, max(arc / max(sep, 1.0), k.orbit_min_turn))
         if all(abs(a - b) > math.radians(5.0) for b in out):
             out.append(a)
