@@ -272,6 +272,27 @@ def test_capture_occasion_only_for_mov():
     assert np.all(occ[model.mov_t != 1, CAPTURE] == 0.0)
 
 
+def test_placing_the_robot_is_rewarded_for_looking_at_wrt_whatever_the_separation():
+    """[interpretation] model.md's attention: holding Mov, turning to face WRT is a facing
+    occasion for every separation of the pair, too far or too close alike, but not at the
+    target, where the task is done; the robot-alone tasks (a ball held) get none."""
+    from bayesteach.models.progress import FACING, Features
+
+    model = small_model()
+    balls = [[0.0, 0.0], [0.0, 0.0]]           # ball 2 at the origin; ball 1 is held
+    sideways = snap(498.0, 0.0, math.pi / 2, held=1, balls=balls)
+    at_wrt = snap(498.0, 0.0, math.pi, held=1, balls=balls)    # ball 1 400 mm from ball 2
+    mem = model.initial_memory(Features.of(sideways))
+    mem, occ = model.detect(mem, Features.of(at_wrt), 0.2, 0.2)
+    pair = (model.mov_t == 1) & (model.wrt_t == 2)
+    off = np.abs(model.sep_t - 400.0) > model.params.target_mm
+    assert np.all(occ[pair & off, FACING] == pytest.approx(1.0))     # a full 60 deg window
+    assert (pair & off & (model.sep_t < 400.0)).sum() == 9           # too close: 150..350
+    assert np.all(occ[pair & ~off, FACING] == 0.0)                   # at the target
+    assert np.all(occ[model.mov_t == 0, FACING] == 0.0)              # carrying: no task
+    assert pair.sum() == np.unique(model.sep_t).size                 # every separation
+
+
 def _features(s):
     from bayesteach.models.progress import Features
 

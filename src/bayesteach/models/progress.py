@@ -380,9 +380,10 @@ class Progress:
         stage = np.where(place, PLACE, np.where(reach, REACH, OTHER))
         s_now = f.sep[..., mov, wrt]
         q = np.where(place, np.abs(s_now - sep), f.sep[..., 0, mov])
-        th_wrt = f.theta[..., wrt]
-        face_place = np.where(s_now > sep, th_wrt, math.pi - th_wrt)
-        heading = np.where(reach, f.theta[..., mov], face_place)
+        # [interpretation] attention (model.md's T = attention): looking at Mov while
+        # reaching for it, at WRT while placing, too far or too close alike; not at the
+        # target, where the task is done (model.md: attention's share falls to 0 there)
+        heading = np.where(reach, f.theta[..., mov], f.theta[..., wrt])
         err = np.where((stage == OTHER) | (place & (q <= self.params.target_mm)), np.inf,
                        heading)
         return stage, q, err, heading
@@ -420,8 +421,8 @@ class Progress:
         occ[..., PROGRESS] = gain * weight / p.progress_mm
         q_best = np.where(same, np.minimum(mem.q_best, q), q)
         # facing, a rate too: new angular ground in the last face_window_deg of turning toward
-        # Mov (reach) or the way that brings the separation right (place), whatever exact
-        # threshold a person uses for "it looks at it now"
+        # Mov (reach) or WRT (place), whatever exact threshold a person uses for "it looks
+        # at it now"
         a = np.minimum(err, self._face_window)
         turn = np.where(same, np.maximum(mem.a_best - a, 0.0), 0.0)
         occ[..., FACING] = turn / self._face_window
