@@ -264,6 +264,36 @@ def test_press_information_for_many_candidates_matches_one_at_a_time():
     assert press_information(w, p[2], task) == pytest.approx(many[2], abs=1e-12)
 
 
+def test_the_decision_index_does_not_depend_on_where_the_bins_edges_fall():
+    """Four partitions into 100 mm separation bins, edges shifted by 25 mm each: two
+    neighbouring grid separations share a bin in three of them, two 100 mm apart in none,
+    two pairs never; each partition is grouped as the hypotheses are (non-decreasing)."""
+    model = small_model()
+    d = model.decision_index
+    assert d.shape == (4, model.static_values.shape[0])
+    assert np.all(np.diff(d, axis=1) >= 0)
+
+    def task(mov, wrt, sep):
+        return int(np.flatnonzero((model.mov_t == mov) & (model.wrt_t == wrt)
+                                  & (model.sep_t == sep))[0])
+
+    def split(a, b):   # in how many partitions two tasks are told apart
+        ha, hb = (np.flatnonzero(model.task_index == t)[0] for t in (a, b))
+        return int((d[:, ha] != d[:, hb]).sum())
+    assert split(task(1, 2, 750.0), task(1, 2, 775.0)) == 1
+    assert split(task(1, 2, 750.0), task(1, 2, 850.0)) == 4
+    assert split(task(1, 2, 750.0), task(2, 1, 750.0)) == 4
+    # the selector's information is the average: a press that tells 750 from 775 mm apart
+    # is worth ln 2 / 4, one that tells the pair apart ln 2
+    w = np.zeros(d.shape[1])
+    a, b = task(1, 2, 750.0), task(1, 2, 775.0)
+    w[model.task_index == a] = 0.5 / (model.task_index == a).sum()
+    w[model.task_index == b] = 0.5 / (model.task_index == b).sum()
+    p = (model.task_index == a).astype(float)
+    info = np.mean([press_information(w, p, row) for row in d])
+    assert info == pytest.approx(math.log(2) / 4)
+
+
 def test_capture_occasion_only_for_mov():
     model = small_model()
     mem = model.initial_memory(_features(snap(300.0, 500.0, 0.0)))
@@ -291,6 +321,24 @@ def test_placing_the_robot_is_rewarded_for_looking_at_wrt_whatever_the_separatio
     assert np.all(occ[pair & ~off, FACING] == 0.0)                   # at the target
     assert np.all(occ[model.mov_t == 0, FACING] == 0.0)              # carrying: no task
     assert pair.sum() == np.unique(model.sep_t).size                 # every separation
+
+
+def test_a_robot_already_looking_at_the_stages_ball_has_earned_the_facing_reward():
+    """A stage (or the session) begins with no angular ground covered: a robot that starts
+    out facing Mov gets one expected facing press (at w = 1), once; a turn away and back
+    within the stage earns nothing more."""
+    from bayesteach.models.progress import FACING, Features
+
+    model = small_model()
+    facing_ball_1 = snap(300.0, 500.0, 0.0)           # ball 1 straight ahead, ball 2 behind
+    mem = model.initial_memory(Features.of(facing_ball_1))
+    mem, occ = model.detect(mem, Features.of(facing_ball_1), 0.2, 0.2)
+    np.testing.assert_allclose(occ[model.mov_t == 1, FACING], 1.0)
+    assert np.all(occ[model.mov_t == 2, FACING] == 0.0)   # reaching for ball 2: not facing
+    away = snap(300.0, 500.0, -math.pi / 2)               # away from both balls
+    for s in (facing_ball_1, away, facing_ball_1):
+        mem, occ = model.detect(mem, Features.of(s), 0.4, 0.2)
+        assert np.all(occ[:, FACING] == 0.0)
 
 
 def _features(s):

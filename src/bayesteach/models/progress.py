@@ -293,10 +293,13 @@ class Progress:
         ], axis=1)
         self.task_of = t_i
         # the task at the resolution success is judged at (section 7): the pair, and the
-        # separation in bins of 2 x confident_within_mm (100 mm)
+        # separation in bins of 2 x confident_within_mm (100 mm), one partition per offset of
+        # the bins' edges by a grid step (the information is averaged over them: with one
+        # set of edges, a belief 40 mm wide astride an edge looked worth ln 2 of asking)
         per_bin = max(1, int(round(2 * p.confident_within_mm / p.sep_step_mm)))
-        n_bins = -(-n_sep // per_bin)
-        self.decision_of = (t_i // n_sep) * n_bins + (t_i % n_sep) // per_bin
+        n_bins = -(-n_sep // per_bin) + 1
+        offsets = np.arange(per_bin)[:, None]
+        self.decision_of = (t_i // n_sep) * n_bins + (t_i % n_sep + offsets) // per_bin
         # c[mu, style, column]: a point occasion meets silence w.p. 1 - (1 - mu) w
         # (c = -log(1 - (1 - mu) w)); a rate column expects (1 - mu) w presses per unit
         mu = np.asarray(p.silence)[:, None, None]
@@ -393,7 +396,8 @@ class Progress:
         a = np.minimum(err, self._face_window)
         t_mm = self.params.target_mm
         at_target = (stage == PLACE) & (q <= t_mm)
-        return Memory(stage=stage, q=q, q_best=q.copy(), a=a, a_best=a.copy(),
+        return Memory(stage=stage, q=q, q_best=q.copy(), a=a,
+                      a_best=np.full_like(a, self._face_window),
                       at_target=at_target, q_low=np.where(at_target, q, t_mm))
 
     def detect(self, mem: Memory, f: Features, t: float, dt: float,
@@ -422,11 +426,15 @@ class Progress:
         q_best = np.where(same, np.minimum(mem.q_best, q), q)
         # facing, a rate too: new angular ground in the last face_window_deg of turning toward
         # Mov (reach) or WRT (place), whatever exact threshold a person uses for "it looks
-        # at it now"
+        # at it now"; [choice] a stage (or the session) begins with no angular ground
+        # covered, so a robot already looking at the stage's ball when it begins (Mov when
+        # it puts another ball down, WRT when it captures Mov) has earned that reward: a
+        # person judges where it looks, not only the turn
         a = np.minimum(err, self._face_window)
-        turn = np.where(same, np.maximum(mem.a_best - a, 0.0), 0.0)
+        best = np.where(same, mem.a_best, self._face_window)
+        turn = np.where(stage != OTHER, np.maximum(best - a, 0.0), 0.0)
         occ[..., FACING] = turn / self._face_window
-        a_best = np.where(same, np.minimum(mem.a_best, a), a)
+        a_best = np.minimum(best, a)
         on = (stage == PLACE) & (q <= p.target_mm)
         was = mem.at_target & ~changed
         # [choice] arrival, spread over the way in: a person's "close enough" is their own
@@ -707,10 +715,12 @@ class Progress:
 
     @property
     def decision_index(self) -> np.ndarray:
-        """``(S,)`` the task each hypothesis belongs to at the resolution that matters: the
-        pair, and the separation in 100 mm bins (``2 * confident_within_mm``). The ``info``
-        selector seeks information about this: telling 300 from 325 mm apart is worth
-        nothing when either is within 50 mm of the truth, telling WRT apart is."""
+        """``(K, S)`` the task each hypothesis belongs to at the resolution that matters, in
+        K partitions: the pair, and the separation in 100 mm bins (``2 *
+        confident_within_mm``), the bins' edges shifted by one grid step from one partition
+        to the next. The ``info`` selector seeks information about this, averaged over the
+        partitions: telling 300 from 325 mm apart is worth nothing when either is within
+        50 mm of the truth, telling WRT apart is; and where the edges fall is arbitrary."""
         return self.decision_of
 
     def behaviours(self, posterior: Posterior, context: Context, snap: Snapshot, *,

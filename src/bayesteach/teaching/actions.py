@@ -161,13 +161,14 @@ class InfoSelector:
                         speed_limit=show.speed_mm_s)
         w = posterior.static_probs()
         # information about the task at the resolution the model says matters (its
-        # decision_index when it has one: no reward for splitting hairs), else every task
-        task = getattr(model, "decision_index", model.task_index)
+        # decision_index when it has one: no reward for splitting hairs; several rows are
+        # several partitions, averaged), else every task
+        task = np.atleast_2d(getattr(model, "decision_index", model.task_index))
         batch = getattr(model, "press_log_silences", None)
         log_sil = batch(context, options) if batch is not None else \
             np.stack([model.press_log_silence(context, b) for b in options])
         p_press = -np.expm1(log_sil)
-        gain = press_information(w, p_press, task) \
+        gain = np.mean([press_information(w, p_press, row) for row in task], axis=0) \
             / np.maximum([b.duration_s for b in options], 0.5)
         scores_a = gain * np.where([b.exploit for b in options], 1.0 + self.exploit_bonus, 1.0)
         if self._last is not None and _same_place(self._last[1], snap):
