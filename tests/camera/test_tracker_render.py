@@ -1,6 +1,6 @@
 """Issue 11's accuracy targets, on videos of a simulated session filmed by the synthetic camera.
 
-A teaching session is simulated (the robot picks up ball 1 and carries it), filmed with
+A scripted session (the robot picks up ball 1 and carries it) is filmed with
 :func:`bayesteach.camera.render.render_video` (a tilted camera, blur, noise, hands over a
 ball, over the robot and over a floor marker), written as an MJPG video, and tracked with
 :func:`bayesteach.camera.video.track_video`. Targets (issue 11, "Done when"): robot position
@@ -26,22 +26,34 @@ from bayesteach.camera.room import Room
 from bayesteach.camera.video import track_video
 from bayesteach.session import StateEvent
 
-FPS = 15.0
-WINDOW = (22.0, 42.0)  # seconds of the simulated session filmed: 300 frames at 15 fps
+FPS = 15.0   # 20 s filmed: 300 frames
 
 
 @pytest.fixture(scope="module")
 def world_states():
-    from bayesteach.teaching import TEACHERS, Task, simulate
+    """20 s of a scripted session (the controller, no learning: the scenario must not move
+    whenever a task model's choices do): the robot captures ball 1, carries it to 305 mm
+    from ball 2, puts it down, takes ball 3 to ball 1 and drives on; states at 5 Hz.
+    (Under the heaviest blur the robot's marker is lost at some headings: on this room's
+    seed 1 the same script loses it in 153 of 300 frames.)"""
+    from bayesteach.world import WorldParams, initial, observe
+    from bayesteach.world.controller import Approach, Capture, Carry, Release, execute
 
-    task = Task(mov=1, wrt=2, distance_mm=305.0)
-    teacher = TEACHERS["shaping"](task, np.random.default_rng([1, 1]))
-    result = simulate(task, teacher, 1)
-    states = [e for e in result.session.states if WINDOW[0] <= e.t <= WINDOW[1]]
+    params = WorldParams()
+    state = initial(params, np.random.default_rng(3))
+    seen: dict[int, object] = {}
+
+    def record(s) -> None:
+        seen.setdefault(round(s.t * 5), observe(s, params))
+    for goal in (Capture(1), Carry(2, 305.0), Release(), Approach(3, 400.0), Capture(3),
+                 Carry(1, 600.0), Release(), Approach(2, 500.0)):
+        state, _ = execute(state, goal, params, on_step=record)
+    ticks = sorted(k for k in seen if k <= 20 * 5)
+    states = [StateEvent(k / 5, seen[k]) for k in ticks]
     held = [e.snapshot.held for e in states]
     # the scenario needs the robot carrying a ball for a good part of the window
-    assert sum(h != 0 for h in held) >= 20 and held.count(0) >= 20
-    return [StateEvent(e.t - WINDOW[0], e.snapshot) for e in states]
+    assert len(states) == 101 and sum(h != 0 for h in held) >= 20 and held.count(0) >= 20
+    return states
 
 
 def _film(states, tmp_path, marker_height, tilt, seed, blur=0.8, noise=4.0):
