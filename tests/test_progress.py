@@ -264,6 +264,25 @@ def test_press_information_for_many_candidates_matches_one_at_a_time():
     assert press_information(w, p[2], task) == pytest.approx(many[2], abs=1e-12)
 
 
+def test_information_over_several_partitions_sums_each_task_once_and_agrees():
+    """The selector's average over partitions sums hypotheses into their tasks first; the
+    result is the plain average of press_information over the partitions, to 1e-12, and
+    a partition that splits a task falls back to the plain one."""
+    from bayesteach.teaching.actions import _mean_information
+
+    rng = np.random.default_rng(11)
+    fine = np.repeat(np.arange(12), 5)                       # 12 tasks of 5 hypotheses
+    parts = np.stack([fine // 4, (fine + 2) // 4, fine % 3])  # unions of tasks
+    w = rng.dirichlet(np.ones(fine.size))
+    p = rng.uniform(size=(7, fine.size))
+    plain = np.mean([press_information(w, p, row) for row in parts], axis=0)
+    np.testing.assert_allclose(_mean_information(w, p, parts, fine), plain, atol=1e-12)
+    split = parts.copy()
+    split[0, 0] = 99                                          # not a union of tasks
+    plain = np.mean([press_information(w, p, row) for row in split], axis=0)
+    np.testing.assert_allclose(_mean_information(w, p, split, fine), plain, atol=1e-12)
+
+
 def test_the_decision_index_does_not_depend_on_where_the_bins_edges_fall():
     """Four partitions into 100 mm separation bins, edges shifted by 25 mm each: two
     neighbouring grid separations share a bin in three of them, two 100 mm apart in none,

@@ -168,7 +168,7 @@ class InfoSelector:
         log_sil = batch(context, options) if batch is not None else \
             np.stack([model.press_log_silence(context, b) for b in options])
         p_press = -np.expm1(log_sil)
-        gain = np.mean([press_information(w, p_press, row) for row in task], axis=0) \
+        gain = _mean_information(w, p_press, task, np.asarray(model.task_index)) \
             / np.maximum([b.duration_s for b in options], 0.5)
         scores_a = gain * np.where([b.exploit for b in options], 1.0 + self.exploit_bonus, 1.0)
         if self._last is not None and _same_place(self._last[1], snap):
@@ -188,6 +188,25 @@ class InfoSelector:
         self._last = (pick.label, snap) if pick.goals else None
         return Plan(goals=pick.goals, label=pick.label, wait_s=pick.wait_s,
                     horizon_s=pick.horizon_s, speed_limit=pick.speed_mm_s)
+
+
+def _mean_information(w: np.ndarray, p_press: np.ndarray, partitions: np.ndarray,
+                      fine: np.ndarray) -> np.ndarray:
+    """``(C,)`` :func:`press_information` averaged over the rows of ``partitions`` (K, S).
+
+    With several partitions, each a union of the groups of ``fine`` (the hypotheses' tasks,
+    grouped in runs), the hypotheses are first summed into those groups once: the
+    information depends only on each part's weight and expected press, so this is exact."""
+    if partitions.shape[0] > 1 and fine.size > 1 and np.all(fine[1:] >= fine[:-1]):
+        starts = np.flatnonzero(np.r_[True, fine[1:] != fine[:-1]])
+        if all(np.all(row == np.repeat(row[starts], np.diff(np.r_[starts, fine.size])))
+               for row in partitions):
+            w_f = np.add.reduceat(w, starts)
+            live = w_f > 0
+            p_f = np.where(live, np.add.reduceat(p_press * w, starts, axis=1)
+                           / np.where(live, w_f, 1.0), 0.0)
+            w, p_press, partitions = w_f, p_f, partitions[:, starts]
+    return np.mean([press_information(w, p_press, row) for row in partitions], axis=0)
 
 
 def _same_place(a: Snapshot, b: Snapshot, mm: float = 10.0, rad: float = 0.05) -> bool:
