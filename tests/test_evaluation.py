@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -415,7 +416,7 @@ def test_no_import_cycle_between_tuning_and_evaluation():
 
     import bayesteach.evaluation as ev
 
-    tree = ast.parse(open(ev.__file__, encoding="utf-8").read())
+    tree = ast.parse(Path(ev.__file__).read_text(encoding="utf-8"))
     imported = [(n.module or "") + ":" + ",".join(a.name for a in n.names)
                 for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
     assert imported and not [m for m in imported if "tuning" in m]

@@ -9,6 +9,7 @@ import json
 import re
 import struct
 import time
+from pathlib import Path
 
 import pytest
 from playwright.sync_api import expect
@@ -138,7 +139,7 @@ def test_teach_with_the_spacebar_then_watch_the_robot_do_it(page, server):
     expect(row).to_be_visible()
     with page.expect_download() as info:
         page.locator(f"a[href='/api/sessions/{sid}/file']").click()
-    lines = open(info.value.path(), encoding="utf-8").read().splitlines()
+    lines = Path(info.value.path()).read_text(encoding="utf-8").splitlines()
     assert info.value.suggested_filename == f"bayesteach-session-{sid}.jsonl"
     assert json.loads(lines[0])["format"] == "bayesteach.session"
     assert sum(json.loads(x).get("event") == "signal" for x in lines) == 8
