@@ -427,9 +427,9 @@ class Progress:
         # facing, a rate too: new angular ground in the last face_window_deg of turning toward
         # Mov (reach) or WRT (place), whatever exact threshold a person uses for "it looks
         # at it now"; [choice] a stage (or the session) begins with no angular ground
-        # covered, so a robot already looking at the stage's ball when it begins (Mov when
-        # it puts another ball down, WRT when it captures Mov) has earned that reward: a
-        # person judges where it looks, not only the turn
+        # covered, so a robot already looking at the stage's ball when it begins (WRT when
+        # it captures Mov; for the robot itself, WRT when it puts a ball down) has earned
+        # that reward: a person judges where it looks, not only the turn
         a = np.minimum(err, self._face_window)
         best = np.where(same, mem.a_best, self._face_window)
         turn = np.where(stage != OTHER, np.maximum(best - a, 0.0), 0.0)
