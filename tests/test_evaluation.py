@@ -161,6 +161,7 @@ def test_command_writes_json_and_report(tmp_path):
         assert set(ROW_KEYS) <= set(row) and row["episodes"] == 2
     assert len(data["episodes"]) == 8
     text = report.read_text()
+    assert text.startswith("# Evaluation: the Bayesian learner and the append baseline\n")
     assert f"| {BAYES} | final-only | 2 |" in text and "docs/eval_curves.png" in text
     assert (tmp_path / "docs" / "eval_curves.png").stat().st_size > 10_000
     # the report can be rebuilt from the JSON without running anything
@@ -218,6 +219,8 @@ def test_report_from_records(tmp_path):
     paths = write_report(result, tmp_path / "EVALUATION.md", tuning=tuning)
     text = paths[0].read_text()
     assert "bayesteach evaluate --episodes 3" in text
+    # the title names what is compared: here one baseline
+    assert text.startswith("# Evaluation: the Bayesian learner and the tamer baseline\n")
     assert "| tamer | shaping | 3 | 100 % |" in text
     assert "**Chosen: `epsilon` = 0.1**" in text and "| 0.1 | 4/10 | ?/10 | ∞ | 900 |" in text
     assert math.isfinite(result["rows"][0]["median_signals_to_learn"])
@@ -227,6 +230,16 @@ def test_report_from_records(tmp_path):
     # the by-teacher tables: success (pair rate); median signals to learn · teaching time
     assert "| shaping | 100 % (100 %) | 100 % (100 %) |" in text
     assert "| shaping | 3 · 50 s | 3 · 50 s |" in text
+
+
+def test_report_title_names_what_is_compared():
+    from bayesteach.evaluation import report_title
+
+    assert report_title(["bayes:progress"]) == "the Bayesian learner"
+    assert report_title(["bayes:progress", "counting"]) == \
+        "the Bayesian learner and the counting baseline"
+    assert report_title(["bayes:progress", "bayes:woodward2009", "counting", "append",
+                         "qlearning", "tamer"]) == "the Bayesian learner and 4 baselines"
 
 
 def test_paired_and_breakdown_by_hand():
