@@ -102,11 +102,10 @@ def press_information(weights: np.ndarray, p_press: np.ndarray, task: np.ndarray
     one = p.ndim == 1
     p = np.atleast_2d(p)
     task = np.asarray(task)
-    if task.size > 1 and np.all(task[1:] >= task[:-1]):
+    starts = _run_starts(task)
+    if starts is not None:
         # hypotheses grouped by task (the models' layout): sum each run, all candidates at once
-        starts = np.flatnonzero(np.r_[True, task[1:] != task[:-1]])
-        w_task = np.add.reduceat(weights, starts)
-        p_task = np.add.reduceat(p * weights, starts, axis=1)
+        w_task, p_task = _sum_runs(weights, p, starts)
     else:
         n = int(task.max()) + 1
         w_task = np.bincount(task, weights=weights, minlength=n)
@@ -197,16 +196,28 @@ def _mean_information(w: np.ndarray, p_press: np.ndarray, partitions: np.ndarray
     With several partitions, each a union of the groups of ``fine`` (the hypotheses' tasks,
     grouped in runs), the hypotheses are first summed into those groups once: the
     information depends only on each part's weight and expected press, so this is exact."""
-    if partitions.shape[0] > 1 and fine.size > 1 and np.all(fine[1:] >= fine[:-1]):
-        starts = np.flatnonzero(np.r_[True, fine[1:] != fine[:-1]])
-        if all(np.all(row == np.repeat(row[starts], np.diff(np.r_[starts, fine.size])))
-               for row in partitions):
-            w_f = np.add.reduceat(w, starts)
-            live = w_f > 0
-            p_f = np.where(live, np.add.reduceat(p_press * w, starts, axis=1)
-                           / np.where(live, w_f, 1.0), 0.0)
-            w, p_press, partitions = w_f, p_f, partitions[:, starts]
+    starts = _run_starts(fine) if partitions.shape[0] > 1 else None
+    if starts is not None and all(
+            np.all(row == np.repeat(row[starts], np.diff(np.r_[starts, fine.size])))
+            for row in partitions):
+        w_f, pw_f = _sum_runs(w, p_press, starts)
+        live = w_f > 0
+        p_f = np.where(live, pw_f / np.where(live, w_f, 1.0), 0.0)
+        w, p_press, partitions = w_f, p_f, partitions[:, starts]
     return np.mean([press_information(w, p_press, row) for row in partitions], axis=0)
+
+
+def _run_starts(labels: np.ndarray) -> np.ndarray | None:
+    """Where each run of equal labels begins, when ``labels`` is sorted (the models' layout:
+    hypotheses grouped by task); None otherwise."""
+    if labels.size > 1 and np.all(labels[1:] >= labels[:-1]):
+        return np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
+    return None
+
+
+def _sum_runs(w: np.ndarray, p: np.ndarray, starts: np.ndarray):
+    """Per run: its weight ``(G,)`` and weighted press probability ``(C, G)``."""
+    return np.add.reduceat(w, starts), np.add.reduceat(p * w, starts, axis=1)
 
 
 def _same_place(a: Snapshot, b: Snapshot, mm: float = 10.0, rad: float = 0.05) -> bool:
