@@ -491,8 +491,9 @@ def test_conformance(name):
     run(again, DEMO.frames)
     assert teacher.log == again.log and len(teacher.log) >= 2     # deterministic given rng
     # decided presses keep min_gap_s from any press; a double tap or a stray press need not
+    # (glance has other mechanics: teaching/glance.py, its own tests)
     gaps = np.diff([p.t for p in teacher.records if p.reason in REASONS])
-    assert (gaps > 1.5).all()
+    assert (gaps > (1.5 if name != "glance" else 0.1)).all()
     assert all(t in {k * DT for k in range(len(DEMO.frames))} for t in teacher.presses)
     fresh = cls(TASK, np.random.default_rng(13))
     fresh.observe(1.0, DEMO.frames[0])
@@ -513,8 +514,8 @@ def test_min_gap_is_respected_when_rewards_pile_up():
 
 
 def test_unknown_teacher_lists_valid_names():
-    with pytest.raises(KeyError, match="captures-final, double-tap, final-only, late, noisy, "
-                                       "raising-bar, sabl, shaping, stray"):
+    with pytest.raises(KeyError, match="captures-final, double-tap, final-only, glance, late, "
+                                       "noisy, raising-bar, sabl, shaping, stray"):
         TEACHERS["oracle"]
 
 

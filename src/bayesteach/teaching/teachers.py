@@ -868,14 +868,17 @@ class NoisyTeacher(ShapingTeacher):
 
 
 # the teachers modelled on people (human_teachers.py builds on the classes above)
+from .glance import GlanceTeacher  # noqa: E402
 from .human_teachers import HUMAN_TEACHERS  # noqa: E402
 
-TEACHERS: Registry[type[_ButtonTeacher]] = Registry(
+TEACHERS: Registry[type[Any]] = Registry(
     "teacher",
-    {t.name: t for t in (ShapingTeacher, FinalOnlyTeacher, NoisyTeacher, *HUMAN_TEACHERS)},
+    {t.name: t for t in (ShapingTeacher, FinalOnlyTeacher, NoisyTeacher, *HUMAN_TEACHERS,
+                         GlanceTeacher)},
 )
 """Teachers by name: ``TEACHERS[name](task, rng, params=...)``; each has ``params_type``.
 
 ``shaping``, ``final-only``, ``noisy`` (this module), then ``sabl``, ``double-tap``,
-``stray``, ``late``, ``raising-bar``, ``captures-final`` (:mod:`.human_teachers`).
+``stray``, ``late``, ``raising-bar``, ``captures-final`` (:mod:`.human_teachers`), then
+``glance`` (:mod:`.glance`: other press mechanics than all of these).
 """
