@@ -1157,7 +1157,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--teachers", default="shaping,final-only,noisy",
                    help="comma-separated teacher specs NAME[:key=value,...]: a registered "
                         "teacher (shaping, final-only, noisy, sabl, double-tap, stray, late, "
-                        "raising-bar, captures-final) or pkg.mod:Name, optionally setting "
+                        "raising-bar, captures-final, glance) or pkg.mod:Name, optionally setting "
                         "number fields of its parameters, e.g. sabl:mu=0.5,epsilon=0.2 "
                         "(default: shaping,final-only,noisy)")
     p.add_argument("--sabl-grid", action="store_true",
