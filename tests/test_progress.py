@@ -10,7 +10,7 @@ from scipy import integrate
 
 from bayesteach.inference import ENGINES
 from bayesteach.models import MODELS, Progress, ProgressParams
-from bayesteach.models.progress import CAPTURE, TYPE_NAMES
+from bayesteach.models.progress import CAPTURE, MOMENT_STYLES, TYPE_NAMES
 from bayesteach.session import SignalEvent, StateEvent
 from bayesteach.snapshot import Snapshot
 from bayesteach.teaching.actions import binary_entropy, press_information
@@ -30,7 +30,8 @@ def small_model(**kw) -> Progress:
     """Two balls, one value of every habit: factors are checkable by hand."""
     base = dict(n_balls=2, silence=(0.3,), silence_prior=(1.0,), mistakes_per_s=(0.02,),
                 mistakes_prior=(1.0,), style_names=("shaper",),
-                style_weights=((0.6, 0.8, 0.9, 0.95),), style_prior=(1.0,),
+                style_weights=((0.6, 0.8, 0.9, 0.95),), style_dwell=(0.95,),
+                style_progress_ref=("best",), style_prior=(1.0,),
                 delay_median_s=(0.5,), delay_prior=(1.0,))
     base.update(kw)
     return Progress(ProgressParams(**base))
@@ -51,6 +52,10 @@ def test_params_validation_names_the_parameter():
         ProgressParams(n_balls=1)
     with pytest.raises(ValueError, match="style_weights"):
         ProgressParams(style_weights=((0.5, 0.5, 0.5, 0.5),))
+    with pytest.raises(ValueError, match="style_progress_ref"):
+        ProgressParams(style_progress_ref=("best", "best", "latest"))
+    with pytest.raises(ValueError, match="style_dwell"):
+        ProgressParams(style_dwell=(1.0,))
 
 
 def test_delay_pdf_integrates_to_the_cdf():
@@ -387,10 +392,12 @@ def test_infer_table_shows_the_models_own_variables_and_press_types(tmp_path, ca
     assert out[-1].startswith("learned: move ")
 
 
-def _arrivals(model: Progress, seps: list[float]) -> np.ndarray:
+def _arrivals(model: Progress, seps: list[float], column: int | None = None) -> np.ndarray:
     """Ball 1 carried along the x axis at these separations from ball 2 (at the origin):
-    the arrival occasions of every task, per state."""
+    the arrival occasions (or those of ``column``) of every task, per state."""
     from bayesteach.models.progress import ARRIVE, Features
+
+    column = ARRIVE if column is None else column
 
     def at(s: float) -> Snapshot:
         return Snapshot(np.array([s + 98.0, 0.0, math.pi]),
@@ -400,8 +407,38 @@ def _arrivals(model: Progress, seps: list[float]) -> np.ndarray:
     out = []
     for k, s in enumerate(seps[1:], start=1):
         mem, occ = model.detect(mem, Features.of(at(s)), 0.2 * k, 0.2)
-        out.append(occ[:, ARRIVE])
+        out.append(occ[:, column])
     return np.array(out)
+
+
+def test_two_ways_of_judging_progress_and_the_target():
+    """[choice] A teacher who keeps a reference rewards new ground only (PROGRESS); one who
+    judges the moment rewards any improvement, making up lost ground too (RECENT), and
+    presses on while the task is done (its own dwelling weight)."""
+    from bayesteach.models.progress import ARRIVE, DWELL, PROGRESS, RECENT
+
+    model = small_model()
+    task = int(np.flatnonzero((model.mov_t == 1) & (model.wrt_t == 2)
+                              & (model.sep_t == 200.0))[0])
+    # 900 -> 700, back out to 800, in again to 600 (q = sep - 200: 700, 500, 600, 400)
+    seps = [900.0, 700.0, 800.0, 700.0, 600.0]
+    best = _arrivals(model, seps, PROGRESS)[:, task] * model.params.progress_mm
+    recent = _arrivals(model, seps, RECENT)[:, task] * model.params.progress_mm
+    np.testing.assert_allclose(best, [200.0, 0.0, 0.0, 100.0])     # new ground only
+    np.testing.assert_allclose(recent, [200.0, 0.0, 100.0, 100.0])  # coming back counts
+    # the six styles: each way of judging with its own weights, per style
+    full = Progress(ProgressParams(**MOMENT_STYLES))
+    p = full.params
+    mu = np.asarray(p.silence)[:, None]
+    for k, ref in enumerate(p.style_progress_ref):
+        w = p.style_weights[k][1]
+        on, off = (RECENT, PROGRESS) if ref == "recent" else (PROGRESS, RECENT)
+        np.testing.assert_allclose(full._c[:, k, on], (1 - mu[:, 0]) * w)
+        assert not full._c[:, k, off].any()
+        np.testing.assert_allclose(full._c[:, k, DWELL], (1 - mu[:, 0]) * p.style_dwell[k])
+        np.testing.assert_allclose(full._c[:, k, ARRIVE],
+                                   -np.log1p(-(1 - mu[:, 0]) * p.style_weights[k][3]))
+    assert set(p.style_progress_ref) == {"best", "recent"}
 
 
 def test_arrival_is_spread_over_the_way_in():

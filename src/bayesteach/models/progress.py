@@ -28,7 +28,7 @@ from ..inference.posterior import Posterior
 from ..snapshot import Snapshot
 from .base import LearnedTask, describe_task
 
-__all__ = ["Progress", "ProgressParams", "Occasions", "KINDS", "TYPE_NAMES"]
+__all__ = ["Progress", "ProgressParams", "Occasions", "KINDS", "TYPE_NAMES", "MOMENT_STYLES"]
 
 #: what a press can reward (section 3); the press types add mistake and repeat (section 4)
 KINDS = ("facing", "progress", "capture", "target")
@@ -36,10 +36,12 @@ TYPE_NAMES = ("mistake", *KINDS, "repeat")
 MISTAKE, REPEAT = 0, 5
 #: occasion columns: point events (facing, capture, arrival at the target) and rates
 #: (progress per ``progress_mm`` of progress, dwelling per ``target_repeat_s`` at the target)
-FACING, PROGRESS, CAPTURE, ARRIVE, DWELL = range(5)
-N_OCC = 5
-POINT = np.array([False, False, True, True, False])
-KIND_OF_OCC = np.array([0, 1, 2, 3, 3])     # occasion column -> index into KINDS
+#: and progress on any ground, covered before or not (``RECENT``: the "recent" reference)
+FACING, PROGRESS, CAPTURE, ARRIVE, DWELL, RECENT = range(6)
+N_OCC = 6
+POINT = np.array([False, False, True, True, False, False])
+KIND_OF_OCC = np.array([0, 1, 2, 3, 3, 1])     # occasion column -> index into KINDS
+PROGRESS_REFS = ("best", "recent")
 REACH, PLACE, OTHER = 1, 2, 0          # stages (section 3)
 
 
@@ -66,9 +68,17 @@ class ProgressParams:
     mistakes_per_s: tuple[float, ...] = (0.005, 0.02, 0.06)
     mistakes_prior: tuple[float, ...] = (0.3, 0.4, 0.3)
     style_names: tuple[str, ...] = ("shaper", "steps", "goal")
-    #: per style, the weight w of each occasion kind (facing, progress, capture, target)
+    #: per style, the weight w of each occasion kind (facing, progress, capture, target: the
+    #: arrival at it)
     style_weights: tuple[tuple[float, ...], ...] = (
         (0.6, 0.8, 0.9, 0.95), (0.0, 0.0, 0.9, 0.95), (0.0, 0.0, 0.0, 0.95))
+    #: per style, the presses expected per ``target_repeat_s`` while the task stays done
+    #: (before silence; section 4)
+    style_dwell: tuple[float, ...] = (0.95, 0.95, 0.95)
+    #: per style, what progress is measured from: "best", the best value since the last
+    #: press (new ground only), or "recent", the value a moment ago (any improvement, also
+    #: making up ground lost since the last press; section 4)
+    style_progress_ref: tuple[str, ...] = ("best", "best", "best")
     style_prior: tuple[float, ...] = (0.55, 0.25, 0.2)
     delay_median_s: tuple[float, ...] = (0.35, 0.9)
     delay_prior: tuple[float, ...] = (0.65, 0.35)
@@ -101,7 +111,8 @@ class ProgressParams:
             raise ValueError(f"n_balls must be an int >= 2, got {self.n_balls!r}")
         grids = {"silence": (0.0, 0.99), "silence_prior": (0.0, 1.0),
                  "mistakes_per_s": (1e-6, 10.0), "mistakes_prior": (0.0, 1.0),
-                 "style_prior": (0.0, 1.0), "delay_median_s": (0.05, 10.0),
+                 "style_prior": (0.0, 1.0), "style_dwell": (0.0, 100.0),
+                 "delay_median_s": (0.05, 10.0),
                  "delay_prior": (0.0, 1.0)}
         for name, (lo, hi) in grids.items():
             object.__setattr__(self, name, _tuple_of_floats(name, getattr(self, name), lo, hi))
@@ -113,6 +124,12 @@ class ProgressParams:
                 raise ValueError(f"{prior} must sum to 1, got {getattr(self, prior)}")
         if len(self.style_weights) != len(self.style_names):
             raise ValueError("style_weights must have one row per style")
+        if len(self.style_dwell) != len(self.style_names):
+            raise ValueError("style_dwell must have one entry per style")
+        if len(self.style_progress_ref) != len(self.style_names) or \
+                not set(self.style_progress_ref) <= set(PROGRESS_REFS):
+            raise ValueError(f"style_progress_ref must have one entry per style, each one of "
+                             f"{PROGRESS_REFS}, got {self.style_progress_ref!r}")
         for row in self.style_weights:
             _tuple_of_floats("style_weights row", tuple(row), 0.0, 0.999)
             if len(row) != len(KINDS):
@@ -129,6 +146,22 @@ class ProgressParams:
             raise ValueError(f"face_window_deg must be in (0, 180], got {self.face_window_deg}")
         if not self.target_mm < self.target_exit_mm:
             raise ValueError("need target_mm < target_exit_mm")
+
+
+#: docs/progress-model.md section 4, "Two ways of judging": the three styles, each also as a
+#: teacher who judges the moment (any improvement counts, "good, good!" on and on at the
+#: target, a robot only passing through it is not yet done), for ``ProgressParams(**...)``.
+#: Not the default: measured, it helps a teacher who judges the moment (``glance``) and
+#: costs the teachers who keep a reference (section 7)
+MOMENT_STYLES: dict[str, tuple] = {
+    "style_names": ("shaper", "steps", "goal",
+                    "shaper, in the moment", "steps, in the moment", "goal, in the moment"),
+    "style_weights": ((0.6, 0.8, 0.9, 0.95), (0.0, 0.0, 0.9, 0.95), (0.0, 0.0, 0.0, 0.95),
+                      (0.6, 0.8, 0.9, 0.3), (0.0, 0.0, 0.9, 0.3), (0.0, 0.0, 0.0, 0.3)),
+    "style_dwell": (0.95, 0.95, 0.95, 3.0, 3.0, 3.0),
+    "style_progress_ref": ("best", "best", "best", "recent", "recent", "recent"),
+    "style_prior": (0.33, 0.15, 0.12, 0.22, 0.10, 0.08),
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -303,8 +336,13 @@ class Progress:
         # c[mu, style, column]: a point occasion meets silence w.p. 1 - (1 - mu) w
         # (c = -log(1 - (1 - mu) w)); a rate column expects (1 - mu) w presses per unit
         mu = np.asarray(p.silence)[:, None, None]
-        w = np.asarray(p.style_weights)[None, :, KIND_OF_OCC]
-        self._c = np.where(POINT, -np.log1p(-(1.0 - mu) * w), (1.0 - mu) * w)  # (MU, STY, O)
+        w = np.asarray(p.style_weights)[None, :, KIND_OF_OCC].copy()
+        w[..., DWELL] = np.asarray(p.style_dwell)[None, :]
+        recent = np.asarray(p.style_progress_ref) == "recent"
+        w[..., RECENT] = np.where(recent, w[..., PROGRESS], 0.0)
+        w[..., PROGRESS] = np.where(recent, 0.0, w[..., PROGRESS])
+        rate = (1.0 - mu) * w
+        self._c = np.where(POINT, -np.log1p(-np.where(POINT, rate, 0.0)), rate)  # (MU, STY, O)
         self._eps = np.asarray(p.mistakes_per_s)                        # (EPS,)
         lo = self._lognorm_cdf(np.float64(p.delay_min_s))
         hi = self._lognorm_cdf(np.float64(p.delay_max_s))
@@ -423,6 +461,10 @@ class Progress:
         weight = np.where((stage == REACH) & (heading > self._progress_heading),
                           p.progress_off_heading, 1.0)
         occ[..., PROGRESS] = gain * weight / p.progress_mm
+        # [choice] or any improvement since the last state: a person who judges what they
+        # see now also rewards making up ground lost since their last press
+        drop = np.where(same, np.maximum(mem.q - q, 0.0), 0.0)
+        occ[..., RECENT] = drop * weight / p.progress_mm
         q_best = np.where(same, np.minimum(mem.q_best, q), q)
         # facing, a rate too: new angular ground in the last face_window_deg of turning toward
         # Mov (reach) or WRT (place), whatever exact threshold a person uses for "it looks
