@@ -39,7 +39,7 @@ bench: $(STAMP)
 # (EVALUATION-robustness.md: how close is "close enough", how often they reward progress,
 # their reaction delay, when they stop)
 EVAL_TARGETS := shaping,sabl,sabl:mu=0.3,epsilon=0.2,final-only
-EVAL_PEOPLE  := double-tap,stray,late,raising-bar,captures-final
+EVAL_PEOPLE  := double-tap,stray,late,raising-bar,captures-final,glance
 EVAL_ROBUST  := shaping,shaping:tolerance_mm=15,shaping:tolerance_mm=45,shaping:tolerance_mm=50,shaping:tolerance_mm=60,shaping:progress_mm=80,shaping:progress_mm=300,shaping:delay_median_s=0.9,shaping:finals_to_stop=1,shaping:finals_to_stop=4,final-only,final-only:tolerance_mm=50,final-only:tolerance_mm=60,final-only:finals_to_stop=4
 evaluate: $(STAMP)
 	mkdir -p out
