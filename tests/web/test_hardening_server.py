@@ -195,6 +195,7 @@ def test_a_tab_alternating_reward_and_new_room_stores_a_bounded_number(tmp_path)
 
 # ---- one tab floods, another keeps its frames ------------------------------------------------
 FLOOD_S = 5.0
+FLOOD_TAIL_S = 1.0   # the flooder counts the answers this long after it stops sending
 MIN_FPS = 20.0
 
 
@@ -222,7 +223,7 @@ async def main(url, seconds):
                 out["sent"] += 1
                 if out["sent"] % 50 == 0:
                     await asyncio.sleep(0)
-            await asyncio.sleep(1.0)  # the last answers
+            await asyncio.sleep(float(sys.argv[3]))  # the last answers
         except ConnectionClosed:
             out["closed"] = True
         reader.cancel()
@@ -268,7 +269,8 @@ def test_a_flooding_tab_does_not_stall_another(tmp_path):
     the REST API answers."""
     with serve(tmp_path / "s.db") as (base, _):
         flood = subprocess.Popen([sys.executable, "-c", FLOODER, ws_url(base, "seed=8"),
-                                  str(FLOOD_S)], stdout=subprocess.PIPE, text=True)
+                                  str(FLOOD_S), str(FLOOD_TAIL_S)], stdout=subprocess.PIPE,
+                                 text=True)
         try:
             assert flood.stdout.readline().strip() == "ready"
             watched = run_async(_watch(base, FLOOD_S), 120)
@@ -280,7 +282,9 @@ def test_a_flooding_tab_does_not_stall_another(tmp_path):
           f"{flooded['closed']}; the other tab {watched['fps']:.1f} frames/s; /api/status "
           f"max {max(watched['api_s']):.3f} s")
     rate, burst = RATES["reward"]
-    assert flooded["signals"] <= burst + rate * FLOOD_S + 1
+    # the bucket refills for as long as signals are counted: a loaded server carries out
+    # the flood's backlog until the flooder stops counting, FLOOD_TAIL_S after it stopped
+    assert flooded["signals"] <= burst + rate * (FLOOD_S + FLOOD_TAIL_S) + 1
     assert watched["fps"] >= MIN_FPS
     assert max(watched["api_s"]) < 5.0
 
