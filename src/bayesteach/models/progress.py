@@ -148,19 +148,18 @@ class ProgressParams:
             raise ValueError("need target_mm < target_exit_mm")
 
 
-#: docs/progress-model.md section 4, "Two ways of judging": the three styles, each also as a
-#: teacher who judges the moment (any improvement counts, "good, good!" on and on at the
-#: target, a robot only passing through it is not yet done), for ``ProgressParams(**...)``.
-#: Not the default: measured, it helps a teacher who judges the moment (``glance``) and
-#: costs the teachers who keep a reference (section 7)
+#: docs/progress-model.md section 4, "Two ways of judging": the three styles and a shaper who
+#: judges the moment (any improvement counts, "good, good!" on and on at the target, a robot
+#: only passing through it is not yet done), for ``ProgressParams(**MOMENT_STYLES)``. Not the
+#: default: measured, it helps a teacher who judges the moment (``glance``) and costs the
+#: teachers who keep a reference (section 7)
 MOMENT_STYLES: dict[str, tuple] = {
-    "style_names": ("shaper", "steps", "goal",
-                    "shaper, in the moment", "steps, in the moment", "goal, in the moment"),
+    "style_names": ("shaper", "steps", "goal", "shaper, in the moment"),
     "style_weights": ((0.6, 0.8, 0.9, 0.95), (0.0, 0.0, 0.9, 0.95), (0.0, 0.0, 0.0, 0.95),
-                      (0.6, 0.8, 0.9, 0.3), (0.0, 0.0, 0.9, 0.3), (0.0, 0.0, 0.0, 0.3)),
-    "style_dwell": (0.95, 0.95, 0.95, 3.0, 3.0, 3.0),
-    "style_progress_ref": ("best", "best", "best", "recent", "recent", "recent"),
-    "style_prior": (0.33, 0.15, 0.12, 0.22, 0.10, 0.08),
+                      (0.6, 0.8, 0.9, 0.3)),
+    "style_dwell": (0.95, 0.95, 0.95, 3.0),
+    "style_progress_ref": ("best", "best", "best", "recent"),
+    "style_prior": (0.4, 0.2, 0.2, 0.2),
 }
 
 
