@@ -46,6 +46,7 @@ from .teachers import (
     FACED_WRT,
     Press,
     _finite,
+    _Teacher,
     _validate,
 )
 
@@ -145,7 +146,7 @@ class GlanceParams:
 _REACH, _PLACE, _WRONG = "reach", "place", "wrong"
 
 
-class GlanceTeacher:
+class GlanceTeacher(_Teacher):
     """A person who glances, rewards recent improvement and repeats "good" at the target.
 
     See the module docstring. Implements :class:`~.teachers.Teacher`.
@@ -165,68 +166,22 @@ class GlanceTeacher:
 
     def __init__(self, task: Task, rng: np.random.Generator,
                  params: GlanceParams | None = None) -> None:
-        if not isinstance(task, Task):
-            raise TypeError(f"task must be a Task, got {type(task).__name__}")
-        if not isinstance(rng, np.random.Generator):
-            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         params = GlanceParams() if params is None else params
         if not isinstance(params, GlanceParams):
             raise TypeError(f"params must be GlanceParams, got {type(params).__name__}")
-        self._task, self._rng, self.params = task, rng, params
-        self._t_first: float | None = None
-        self._t_prev: float | None = None
+        super().__init__(task, rng)
+        self.params = params
         self._next_glance = -math.inf
         self._history: list[tuple[float, str, float]] = []   # (t, phase, value) per glance
         self._queue: list[tuple[float, str, float]] = []     # (due, reason, decided_at)
-        self._records: list[Press] = []
         self._finals = 0
-        self._satisfied = self._gave_up = False
-        self._finished_at: float | None = None
         self._phase: str | None = None
         self._looked_away = True
         self._held: int | None = None
 
-    # -- the Teacher protocol ------------------------------------------------------------
-    @property
-    def task(self) -> Task:
-        return self._task
-
-    @property
-    def satisfied(self) -> bool:
-        return self._satisfied
-
-    @property
-    def gave_up(self) -> bool:
-        return self._gave_up
-
-    @property
-    def finished_at(self) -> float | None:
-        """The step at which the teacher became satisfied (or gave up), else ``None``."""
-        return self._finished_at
-
-    @property
-    def presses(self) -> list[float]:
-        return [p.t for p in self._records]
-
-    @property
-    def log(self) -> list[tuple[float, str]]:
-        return [(p.t, p.reason) for p in self._records]
-
-    @property
-    def records(self) -> list[Press]:
-        return list(self._records)
-
     def observe(self, t: float, snap: Snapshot) -> bool:
         """Watch the world at time ``t`` (s); ``True`` if a press lands now."""
-        t = float(t)
-        if not math.isfinite(t):
-            raise ValueError(f"t must be finite, got {t!r}")
-        if self._t_prev is None:
-            self._task.check_fits(snap)
-            self._t_first = t
-        elif not t > self._t_prev:
-            raise ValueError(f"t must increase from call to call: {t!r} after {self._t_prev!r}")
-        self._t_prev = t
+        t = self._tick(t, snap)
         if self._satisfied:
             return False
         p = self.params

@@ -421,38 +421,26 @@ class Teacher(Protocol):
         ...
 
 
-class _ButtonTeacher:
-    """Timing, the final reward and stopping, shared by every teacher (module docstring).
-
-    Subclasses say what reward is due now (:meth:`_due`), what giving it changes
-    (:meth:`_consume`) and what they track from step to step (:meth:`_track`).
-    """
+class _Teacher:
+    """What every teacher here keeps: its task and ``rng``, the presses that landed, whether
+    it is done, and the clock checks of :meth:`Teacher.observe` (:meth:`_tick`)."""
 
     name: ClassVar[str]
     params_type: ClassVar[type]
 
-    def __init__(self, task: Task, rng: np.random.Generator, params: ButtonParams) -> None:
+    def __init__(self, task: Task, rng: np.random.Generator) -> None:
         if not isinstance(task, Task):
             raise TypeError(f"task must be a Task, got {type(task).__name__}")
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         self._task = task
         self._rng = rng
-        self._p = params
         self._t_prev: float | None = None
         self._t_first = 0.0
-        self._pending: _Pending | None = None
-        self._last_press: float | None = None
         self._records: list[Press] = []
-        self._decisions: list[Decision] = []
-        self._finals = 0
         self._satisfied = False
         self._gave_up = False
         self._finished_at: float | None = None
-        # the current visit to the target (module docstring, "Target visits")
-        self._visit = False
-        self._visit_last_final: float | None = None
-        self._last_look: tuple[np.ndarray, np.ndarray, _Look] | None = None
 
     # -- public state ------------------------------------------------------------------
 
@@ -486,6 +474,40 @@ class _ButtonTeacher:
         """Every press that landed, with its decision time and intended reason."""
         return list(self._records)
 
+    def _tick(self, t: float, snap: Snapshot) -> float:
+        """``t`` as a float, finite and later than the last step's (the first step checks
+        that the task fits the world)."""
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"t must be finite, got {t!r}")
+        if self._t_prev is None:
+            self._task.check_fits(snap)
+            self._t_first = t
+        elif not t > self._t_prev:
+            raise ValueError(f"t must increase from call to call: {t!r} after {self._t_prev!r}")
+        self._t_prev = t
+        return t
+
+
+class _ButtonTeacher(_Teacher):
+    """Timing, the final reward and stopping, shared by every teacher (module docstring).
+
+    Subclasses say what reward is due now (:meth:`_due`), what giving it changes
+    (:meth:`_consume`) and what they track from step to step (:meth:`_track`).
+    """
+
+    def __init__(self, task: Task, rng: np.random.Generator, params: ButtonParams) -> None:
+        super().__init__(task, rng)
+        self._p = params
+        self._pending: _Pending | None = None
+        self._last_press: float | None = None
+        self._decisions: list[Decision] = []
+        self._finals = 0
+        # the current visit to the target (module docstring, "Target visits")
+        self._visit = False
+        self._visit_last_final: float | None = None
+        self._last_look: tuple[np.ndarray, np.ndarray, _Look] | None = None
+
     @property
     def decisions(self) -> list[Decision]:
         """Every decision to reward, including silent and mistaken ones."""
@@ -508,15 +530,7 @@ class _ButtonTeacher:
         bool
             Whether the teacher's press lands at this step.
         """
-        t = float(t)
-        if not math.isfinite(t):
-            raise ValueError(f"t must be finite, got {t!r}")
-        if self._t_prev is None:
-            self._task.check_fits(snap)
-            self._t_first = t
-        elif not t > self._t_prev:
-            raise ValueError(f"t must increase from call to call: {t!r} after {self._t_prev!r}")
-        self._t_prev = t
+        t = self._tick(t, snap)
         if self._satisfied:
             return False
         if t - self._t_first >= self._p.patience_s - _T_EPS:
@@ -871,7 +885,7 @@ class NoisyTeacher(ShapingTeacher):
 from .glance import GlanceTeacher  # noqa: E402
 from .human_teachers import HUMAN_TEACHERS  # noqa: E402
 
-TEACHERS: Registry[type[Any]] = Registry(
+TEACHERS: Registry[type[_Teacher]] = Registry(
     "teacher",
     {t.name: t for t in (ShapingTeacher, FinalOnlyTeacher, NoisyTeacher, *HUMAN_TEACHERS,
                          GlanceTeacher)},
