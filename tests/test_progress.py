@@ -655,6 +655,11 @@ def test_batched_forecasts_match_one_at_a_time(held):
     for b, row in zip(cands[:4], full, strict=True):
         assert row == pytest.approx(_silence_one_at_a_time(model, eng.context, b.frames),
                                     rel=1e-12, abs=1e-12)
+    some = np.arange(0, model.n_tasks, 3)               # a strict subset of the tasks
+    part = model.silence_log_probs(eng.context, [b.frames for b in cands], tasks=some)
+    for b, row in zip(cands, part, strict=True):
+        ref = _silence_one_at_a_time(model, eng.context, b.frames, tasks=some)
+        assert row == pytest.approx(ref, rel=1e-12, abs=1e-12), b.label
     stacked = Features.stack([snap_now, events[3].snapshot])
     for k, s in enumerate([snap_now, events[3].snapshot]):
         one = Features.of(s)

@@ -216,6 +216,10 @@ class Memory:
         """The memory of the tasks ``tasks`` only."""
         return Memory(**{f.name: getattr(self, f.name)[tasks] for f in fields(self)})
 
+    def head(self, k: int) -> Memory:
+        """The first ``k`` rows of a batch of memories (``(C, NT)`` arrays)."""
+        return Memory(**{f.name: getattr(self, f.name)[:k] for f in fields(self)})
+
 
 @dataclass(frozen=True, eq=False)
 class Occasions:
@@ -701,11 +705,15 @@ class Progress:
 
     def silence_log_probs(self, context: Context, forecasts: Sequence[list[tuple[float, Any]]],
                           tail_s: float = 2.0, tasks: np.ndarray | None = None) -> np.ndarray:
-        """``(C, S)``: :meth:`silence_log_prob` of each of C forecasts, computed together (one
-        pass of the occasion detector per forecast step for the whole batch)."""
+        """``(C, S)``: :meth:`silence_log_prob` of each of C forecasts, computed together.
+
+        The forecasts run through the occasion detector side by side, one pass per forecast
+        step for those still going (longest first, so they are a prefix of the batch); the
+        occasions of every step are then weighted by their delay mass in one matrix product.
+        """
         t0 = context.t if context.t is not None else 0.0
         n = len(forecasts)
-        lengths = np.array([len(f) for f in forecasts])
+        lengths = np.array([len(f) for f in forecasts], dtype=int)
         t_end = np.array([(f[-1][0] if f else t0) for f in forecasts]) + tail_s   # (C,)
         recent, mem = context.recent, context.memory
         if tasks is not None:
@@ -714,39 +722,54 @@ class Progress:
         n_tasks = recent.occ.shape[1]
         n_delay = self._cdf_mass.size
 
-        def window(t_occ: np.ndarray) -> np.ndarray:
+        def window(t_occ: np.ndarray, t_end: np.ndarray) -> np.ndarray:
             """(C, ..., D): the delay mass of an occasion at ``t_occ`` inside (t0, t_end]."""
             te = t_end.reshape(-1, *([1] * (t_occ.ndim - 1)))
             return self.delay_cdf(te - t_occ) - self.delay_cdf(t0 - t_occ)
 
         # the occasions already seen: their delay mass still to come, (C, D, NT, O)
         if recent.t.size:
-            vals = window(np.broadcast_to(recent.t, (n, recent.t.size)))    # (C, W, D)
+            vals = window(np.broadcast_to(recent.t, (n, recent.t.size)), t_end)  # (C, W, D)
             mass = (vals.transpose(0, 2, 1) @ recent.occ.reshape(recent.t.size, -1)
                     ).reshape(n, n_delay, n_tasks, N_OCC)
         else:
             mass = np.zeros((n, n_delay, n_tasks, N_OCC))
-        t_prev = np.full(n, t0)
-        some = next((f[0][1] for f in forecasts if f), None)
-        for i in range(int(lengths.max(initial=0))):
-            # a forecast that has ended repeats its last state with dt = 0 (an empty one, any
-            # state): its occasions are masked out
-            live = i < lengths
-            at = [f[min(i, len(f) - 1)] if f else (t0, some) for f in forecasts]
-            t_i = np.where(live, [a[0] for a in at], t_prev)
-            snaps = [a[1] for a in at]
-            mem, occ = self.detect(mem, Features.stack(snaps), float(t_i.max()),
-                                   (t_i - t_prev)[:, None], tasks)
-            occ = occ * live[:, None, None]
-            mass += window(0.5 * (t_prev + t_i))[:, :, None, None] * occ[:, None]
-            t_prev = t_i
+        steps = int(lengths.max(initial=0))
+        if steps:
+            # longest first: the forecasts still going at step i are the first going[i]
+            order = np.argsort(-lengths, kind="stable")
+            going = (lengths[order][None, :] > np.arange(steps)[:, None]).sum(axis=1)
+            start = np.r_[0, np.cumsum(lengths[order])[:-1]]
+            frames = [fr for c in order for fr in forecasts[c]]
+            feats = Features.stack([s for _, s in frames])
+            times = np.array([t for t, _ in frames])
+            occ = np.zeros((n, steps, n_tasks, N_OCC))
+            t_mid = np.full((n, steps), t0)
+            t_prev = np.full(n, t0)
+            for i, k in enumerate(going):
+                at = start[:k] + i
+                t_i = times[at]
+                mem, occ[:k, i] = self.detect(
+                    mem.head(k) if i else mem,
+                    Features(feats.sep[at], feats.theta[at], feats.held[at]),
+                    float(t_i.max()), (t_i - t_prev[:k])[:, None], tasks)
+                t_mid[:k, i] = 0.5 * (t_prev[:k] + t_i)
+                t_prev[:k] = t_i
+            # what the frames raise, each step by its delay mass: (C, D, steps) @ (C, steps,
+            # NT * O); the steps after a forecast's end hold no occasions
+            raised = window(t_mid, t_end[order]).transpose(0, 2, 1) \
+                @ occ.reshape(n, steps, -1)
+            mass[order] += raised.reshape(n, n_delay, n_tasks, N_OCC)
         log_sil = -self._integrals(mass, t_end - t0)                 # (C, NT', MU, EPS, ...)
-        if tasks is None:
+        if tasks is None or tasks.size == self.n_tasks:
             return log_sil.reshape(n, -1)
-        out = np.broadcast_to(-self._eps[None, None, None, :, None, None]
-                              * (t_end - t0)[:, None, None, None, None, None],
-                              (n, self.n_tasks, *self.habit_shape)).copy()
-        out[:, tasks] = log_sil
+        # the other tasks: mistakes only
+        out = np.empty((n, self.n_tasks, self.n_habits))
+        out[:, tasks] = log_sil.reshape(n, tasks.size, -1)
+        rest = np.setdiff1d(np.arange(self.n_tasks), tasks, assume_unique=True)
+        out[:, rest] = np.broadcast_to(-self._eps[None, None, :, None, None]
+                                       * (t_end - t0)[:, None, None, None, None],
+                                       (n, *self.habit_shape)).reshape(n, 1, -1)
         return out.reshape(n, -1)
 
     @property
