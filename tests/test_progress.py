@@ -819,3 +819,67 @@ def test_capturing_another_ball_forecasts_putting_the_held_one_down_first():
     end, _ = execute(WorldState(robot=robot, balls=balls_held, held=1), Capture(2), wp,
                      timeout=30.0)
     assert np.hypot(*(observe(end, wp).balls[0] - balls_held[0])) < 150.0
+
+
+def _carry_then_press(stop_mm: float, presses: tuple[float, ...] = ()):
+    """Ball 1 carried from 1300 to ``stop_mm`` mm from ball 2 at 150 mm/s, in silence, then
+    held still, with presses ``presses`` s after it stops, for 1.6 s after the last (6 s
+    without). Ball 3 sits off the line."""
+    balls = np.array([[1300.0, 800.0], [0.0, 800.0], [700.0, 1900.0]])
+    events, t, x = [], 0.0, 1300.0
+    while True:
+        b = balls.copy()
+        b[0, 0] = x
+        events.append(StateEvent(t, Snapshot(np.array([x + 150.0, 800.0, math.pi]), b, 1)))
+        if x <= stop_mm:
+            break
+        x, t = max(x - 30.0, stop_mm), round(t + 0.2, 10)
+    still, stop = events[-1].snapshot, t
+    pending = sorted(presses)
+    for i in range(1, int(5 * (max(presses, default=4.4) + 1.6)) + 1):
+        t = round(stop + 0.2 * i, 10)
+        while pending and stop + pending[0] < t:
+            events.append(SignalEvent(round(stop + pending.pop(0), 10), "reward", still))
+        events.append(StateEvent(t, still))
+    return events
+
+
+def test_a_press_read_as_the_finished_task_asks_which_ball_first():
+    """The decision a press prompts: read as the task done, more likely than not (a second
+    press 5 s on while the ball stays: the finished task rewarded while it lasts), the only
+    candidates are the orbits (which ball is the separation measured from?); a press read
+    otherwise (the first: progress toward a separation beyond), or a decision later on, gets
+    every kind of candidate. (A teacher who rarely errs: with the default grid of mistake
+    rates, a press at a spot every separation on the way was silently carried through reads
+    as a mistake for a while: the robot itself is then the most probable Mov.)"""
+    from bayesteach.models.progress_acts import Kinematics, behaviours
+    from bayesteach.world.physics import WorldParams
+
+    model = small_model(n_balls=3, mistakes_per_s=(0.002,))
+    target = model.type_names.index("target")
+
+    def decide(events):
+        # the loop's order: the state events up to the press, then the press (re-plans)
+        eng = _engine(model, events)
+        last = next(ev for ev in reversed(events) if isinstance(ev, StateEvent))
+        post = eng.posterior()
+        read = post.latest_type_probs() if eng.n_signals else None
+        return read, behaviours(model, post, eng.context, last.snapshot,
+                                world_params=WorldParams())
+
+    events = _carry_then_press(500.0, presses=(0.45, 5.45))
+    first, second = (i for i, ev in enumerate(events) if isinstance(ev, SignalEvent))
+    read, cands = decide(events[:first + 1])
+    assert read[target] < 0.5
+    assert {"carry", "hold"} <= {b.kind for b in cands}
+    read, cands = decide(events[:second + 1])
+    assert read[target] > 0.5, dict(zip(model.type_names, read.round(3), strict=True))
+    assert cands and {b.kind for b in cands} == {"orbit"}
+    assert "carry ball 1 round ball 2 at 500 mm" in {b.label for b in cands}
+    # the decision after the next state event: every kind again
+    assert events[second + 1].t - events[second].t < Kinematics().after_press_s
+    _, later = decide(events[:second + 2] + [events[second + 4]])
+    assert {"carry", "orbit", "hold"} <= {b.kind for b in later}
+    # no press: nothing to read, every kind
+    _, silent = decide(_carry_then_press(500.0))
+    assert {"carry", "hold"} <= {b.kind for b in silent}

@@ -30,6 +30,7 @@ from ..world.controller import (
     status,
 )
 from ..world.physics import WorldParams
+from .progress import TYPE_NAMES
 
 __all__ = ["Behaviour", "Kinematics", "behaviours", "hold", "orbit_turns"]
 
@@ -60,6 +61,9 @@ class Kinematics:
     #: waiting and watching: after a press at what may be the target, a person who means it
     #: presses again while the robot stays; one who meant "on the way" stays silent
     hold_s: float = 3.0
+    #: the decision a press prompts (the loop re-plans at a press, states come every 0.2 s):
+    #: when the press reads as the finished task, only orbits are offered (:func:`behaviours`)
+    after_press_s: float = 0.6
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +79,8 @@ class Behaviour:
     horizon_s: float | None = None    # re-plan after this long (the forecast's end)
     speed_mm_s: float | None = None   # drive no faster (None: top speed)
     tasks: np.ndarray | None = None   # the tasks worth forecasting (None: all)
+    #: what it does: "face", "capture", "carry", "orbit", "approach", "release" or "hold"
+    kind: str = ""
 
 
 def _poses(start: np.ndarray, target_xy: np.ndarray, face_xy: np.ndarray | None,
@@ -123,13 +129,13 @@ def _forecast(snap: Snapshot, t0: float, poses: list[np.ndarray], held: int,
     return frames
 
 
-def _behaviour(goals: tuple[Goal, ...], label: str, frames: list, k: Kinematics,
+def _behaviour(kind: str, goals: tuple[Goal, ...], label: str, frames: list, k: Kinematics,
                exploit: bool = False, speed: float | None = None) -> Behaviour:
     # a forecast cut at max_frames: re-plan when it ends, the rest was not scored
     horizon = len(frames) * k.frame_s if len(frames) >= k.max_frames else None
     return Behaviour(goals=goals, label=label, frames=frames,
                      duration_s=len(frames) * k.frame_s + 1.5, exploit=exploit,
-                     horizon_s=horizon, speed_mm_s=speed)
+                     horizon_s=horizon, speed_mm_s=speed, kind=kind)
 
 
 def _place_speed(now: float, target: float, k: Kinematics) -> float:
@@ -141,7 +147,7 @@ def _place_speed(now: float, target: float, k: Kinematics) -> float:
 def face(snap: Snapshot, t0: float, ball: int, k: Kinematics) -> Behaviour:
     # turning in place; a held ball swings round with the ring (_forecast)
     poses = _poses(snap.robot, snap.robot[:2], snap.balls[ball - 1], k, held=bool(snap.held))
-    return _behaviour((Face(ball),), f"face ball {ball}", _forecast(snap, t0, poses,
+    return _behaviour("face", (Face(ball),), f"face ball {ball}", _forecast(snap, t0, poses,
                                                                      snap.held, k), k)
 
 
@@ -159,8 +165,8 @@ def capture(snap: Snapshot, t0: float, ball: int, k: Kinematics,
     stop = b - d / max(n, 1e-9) * k.ring_mm
     poses = _poses(snap.robot, stop, None, k)
     frames = _forecast(snap, t0, poses, 0, k, held_at_end=ball)
-    return _behaviour((Capture(ball),), f"capture ball {ball}", (first + frames)[: k.max_frames],
-                      k, exploit)
+    return _behaviour("capture", (Capture(ball),), f"capture ball {ball}",
+                      (first + frames)[: k.max_frames], k, exploit)
 
 
 def carry(snap: Snapshot, t0: float, wrt: int, sep: float, k: Kinematics,
@@ -175,7 +181,8 @@ def carry(snap: Snapshot, t0: float, wrt: int, sep: float, k: Kinematics,
     robot_goal = goal_ball + d / n * k.ring_mm
     speed = _place_speed(n, sep, k)
     poses = _poses(snap.robot, robot_goal, w, k, speed=speed, held=True)
-    return _behaviour((Carry(wrt, sep),), f"carry ball {h} to {sep:.0f} mm from ball {wrt}",
+    return _behaviour("carry", (Carry(wrt, sep),),
+                      f"carry ball {h} to {sep:.0f} mm from ball {wrt}",
                       _forecast(snap, t0, poses, h, k), k, exploit, speed)
 
 
@@ -202,7 +209,7 @@ def orbit(snap: Snapshot, t0: float, wrt: int, sep: float, turn: float, k: Kinem
     if spot is None or status(snap, goal, params) is not GoalStatus.RUNNING:
         return None
     poses = _poses(snap.robot, spot, w, k, speed=k.place_speed_mm_s, held=bool(h))
-    return _behaviour((goal,), f"{what} round ball {wrt} at {sep:.0f} mm",
+    return _behaviour("orbit", (goal,), f"{what} round ball {wrt} at {sep:.0f} mm",
                       _forecast(snap, t0, poses, h, k), k, False, k.place_speed_mm_s)
 
 
@@ -214,7 +221,7 @@ def approach(snap: Snapshot, t0: float, ball: int, dist: float, k: Kinematics,
     dist = max(dist, k.min_approach_mm)
     speed = _place_speed(n, dist, k)
     poses = _poses(snap.robot, b + d / n * dist, b, k, speed=speed)
-    return _behaviour((Approach(ball, dist),), f"go to {dist:.0f} mm from ball {ball}",
+    return _behaviour("approach", (Approach(ball, dist),), f"go to {dist:.0f} mm from ball {ball}",
                       _forecast(snap, t0, poses, snap.held, k), k, exploit, speed)
 
 
@@ -225,7 +232,7 @@ def release(snap: Snapshot, t0: float, k: Kinematics, exploit: bool = False) -> 
     balls = snap.balls
     frames = [(t0 + (i + 1) * k.frame_s, Snapshot.trusted(p, balls, 0))
               for i, p in enumerate(poses)]
-    return _behaviour((Release(),), f"put down ball {snap.held}", frames, k, exploit)
+    return _behaviour("release", (Release(),), f"put down ball {snap.held}", frames, k, exploit)
 
 
 def hold(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
@@ -235,7 +242,7 @@ def hold(snap: Snapshot, t0: float, k: Kinematics) -> Behaviour:
         steps.append(k.hold_s)
     frames = [(t0 + dt, snap) for dt in steps]
     return Behaviour(goals=(), label="wait and watch", frames=frames, duration_s=k.hold_s,
-                     wait_s=k.hold_s)
+                     wait_s=k.hold_s, kind="hold")
 
 
 def orbit_turns(sep: float, k: Kinematics) -> list[float]:
@@ -349,4 +356,12 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
                     if bh is not None:
                         out.append(bh)
     out.append(hold(snap, t0, k))
+    # [choice] the decision a press prompts, the press read as the finished task more likely
+    # than not: the question left is which ball the separation is measured from, asked now,
+    # before the teacher, satisfied, stops pressing (a final-only teacher gives two finals; at
+    # the robot's next stop both pairs' targets would often fit them both, a coin toss)
+    orbits = [bh for bh in out if bh.kind == "orbit"]
+    if orbits and context.m and t0 - context.last_press < k.after_press_s \
+            and posterior.latest_type_probs()[TYPE_NAMES.index("target")] > 0.5:
+        out = orbits
     return [replace(bh, tasks=tasks) for bh in out]
