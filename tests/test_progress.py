@@ -883,3 +883,32 @@ def test_a_press_read_as_the_finished_task_asks_which_ball_first():
     # no press: nothing to read, every kind
     _, silent = decide(_carry_then_press(500.0))
     assert {"carry", "hold"} <= {b.kind for b in silent}
+
+
+def test_the_moment_option_is_a_model_by_name_that_replays_exactly(tmp_path):
+    """``progress-moment`` is ``progress`` with MOMENT_STYLES, chosen by name everywhere a
+    model is (simulate, serve, evaluate), and its sessions replay through that name."""
+    from bayesteach.models import ProgressMoment
+    from bayesteach.models.progress import MOMENT_STYLES
+    from bayesteach.replay import infer_session, make_model
+    from bayesteach.session import read_session, write_session
+    from bayesteach.teaching import TEACHERS, Task, simulate
+
+    model = make_model("progress-moment", 3)
+    assert type(model) is ProgressMoment and model.name == "progress-moment"
+    assert model.params == ProgressParams(n_balls=3, **MOMENT_STYLES)
+    assert model.params.style_names[-1] == "shaper, in the moment"
+    assert type(model.with_params(sep_step_mm=50.0)) is ProgressMoment
+    assert ProgressMoment().params == ProgressParams(**MOMENT_STYLES)
+    task = Task(1, 2, 305.0)
+    result = simulate(task, TEACHERS["shaping"](task, np.random.default_rng(3)), 3,
+                      model="progress-moment")
+    assert result.session.header.meta["model"] == "progress-moment"
+    path = tmp_path / "s.jsonl"
+    write_session(result.session, path)
+    again = infer_session(read_session(path))
+    assert len(again.signals) == result.n_signals >= 1
+    for a, b in zip(result.reports, again.signals, strict=True):
+        assert a.marginals == b.marginals and a.type == b.type    # bit for bit
+    assert again.learned == result.learned
+    assert model.n_habits == MODELS["progress"].for_balls(3).n_habits // 3 * 4

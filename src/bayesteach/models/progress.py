@@ -28,7 +28,8 @@ from ..inference.posterior import Posterior
 from ..snapshot import Snapshot
 from .base import LearnedTask, describe_task
 
-__all__ = ["Progress", "ProgressParams", "Occasions", "KINDS", "TYPE_NAMES", "MOMENT_STYLES"]
+__all__ = ["Progress", "ProgressMoment", "ProgressParams", "Occasions", "KINDS", "TYPE_NAMES",
+           "MOMENT_STYLES"]
 
 #: what a press can reward (section 3); the press types add mistake and repeat (section 4)
 KINDS = ("facing", "progress", "capture", "target")
@@ -363,7 +364,7 @@ class Progress:
         return self.params.n_balls
 
     def with_params(self, **changes: Any) -> Progress:
-        return Progress(replace(self.params, **changes))
+        return type(self)(replace(self.params, **changes))
 
     # ---- prior (section 2) ----------------------------------------------------------------
     def _make_log_prior(self) -> np.ndarray:
@@ -823,3 +824,26 @@ class Progress:
             raise ValueError(
                 f"the model has {self.n_balls} balls but the snapshot has {snap.n_balls}")
         return snap
+
+
+class ProgressMoment(Progress):
+    """The ``progress-moment`` model: ``progress`` with a fourth style, a shaper who judges
+    the moment (:data:`MOMENT_STYLES`; docs/progress-model.md, section 4): for teachers who
+    reward any improvement on what they saw a moment ago and say "good, good!" on and on at
+    the target. Not the default: measured, it helps such a teacher (``glance``: 44 -> 55 of
+    60) and costs the teachers who keep a reference (362 -> 345 of 400, section 7).
+
+    Parameters
+    ----------
+    params : ProgressParams, optional
+        Defaults to ``ProgressParams(**MOMENT_STYLES)``.
+    """
+
+    name = "progress-moment"
+
+    def __init__(self, params: ProgressParams | None = None) -> None:
+        super().__init__(params if params is not None else ProgressParams(**MOMENT_STYLES))
+
+    @classmethod
+    def for_balls(cls, n_balls: int) -> ProgressMoment:
+        return cls(ProgressParams(n_balls=n_balls, **MOMENT_STYLES))
