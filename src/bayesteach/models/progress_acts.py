@@ -147,8 +147,8 @@ def _place_speed(now: float, target: float, k: Kinematics) -> float:
 def face(snap: Snapshot, t0: float, ball: int, k: Kinematics) -> Behaviour:
     # turning in place; a held ball swings round with the ring (_forecast)
     poses = _poses(snap.robot, snap.robot[:2], snap.balls[ball - 1], k, held=bool(snap.held))
-    return _behaviour("face", (Face(ball),), f"face ball {ball}", _forecast(snap, t0, poses,
-                                                                     snap.held, k), k)
+    return _behaviour("face", (Face(ball),), f"face ball {ball}",
+                      _forecast(snap, t0, poses, snap.held, k), k)
 
 
 def capture(snap: Snapshot, t0: float, ball: int, k: Kinematics,
