@@ -723,9 +723,9 @@ class Progress:
         n_tasks = recent.occ.shape[1]
         n_delay = self._cdf_mass.size
 
-        def window(t_occ: np.ndarray, t_end: np.ndarray) -> np.ndarray:
-            """(C, ..., D): the delay mass of an occasion at ``t_occ`` inside (t0, t_end]."""
-            te = t_end.reshape(-1, *([1] * (t_occ.ndim - 1)))
+        def window(t_occ: np.ndarray, ends: np.ndarray) -> np.ndarray:
+            """(C, ..., D): the delay mass of an occasion at ``t_occ`` inside (t0, ends[c]]."""
+            te = ends.reshape(-1, *([1] * (t_occ.ndim - 1)))
             return self.delay_cdf(te - t_occ) - self.delay_cdf(t0 - t_occ)
 
         # the occasions already seen: their delay mass still to come, (C, D, NT, O)
