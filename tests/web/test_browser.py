@@ -122,6 +122,9 @@ def test_teach_with_the_spacebar_then_watch_the_robot_do_it(page, server):
     expect(learned).to_have_attribute("data-final", "true")
     assert LEARNED.match(learned.text_content()), learned.text_content()
     expect(mode).to_have_text("executing")
+    # the execution's own clock is named; a random room is not the paper's Fig. 4
+    expect(page.locator("#time-label")).to_have_text("execution t")
+    expect(page.locator("#hint")).to_have_text(re.compile(r"from the room's start layout\.$"))
     x0 = robot_x(page)
     wait_until(lambda: robot_x(page) != x0, timeout=5)  # the robot performs the task
     expect(mode).to_have_text("executed", timeout=30_000)

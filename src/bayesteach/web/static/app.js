@@ -306,7 +306,8 @@
       const t = live.task;
       hint.textContent = `A simulated ${hello.teacher} teacher is teaching: ${taskWords(t)}. Its rewards appear as amber squares.`;
     } else if (live && live.final) {
-      hint.textContent = "Teaching is over. The robot performs what it learned, from the room's start layout (paper Fig. 4).";
+      hint.textContent = "Teaching is over. The robot performs what it learned, from the room's start layout"
+        + ($("room").dataset.layout === "paper" ? " (paper Fig. 4)." : ".");
     } else {
       hint.innerHTML = "";
       hint.append("Press ", kbd("Space"), " (or the big button) whenever the robot does something right."
@@ -1303,6 +1304,8 @@
       drawRoom(view);
       const shown = view.execution && view.execution.current ? view.execution.current : view.now;
       $("time").textContent = shown.t.toFixed(1);
+      // the execution has its own clock, from the start layout: say so
+      $("time-label").textContent = shown === view.now ? "t" : "execution t";
       if (!(view.execution && view.execution.current)) {
         $("room").dataset.robotX = shown.robot[0].toFixed(1);
         $("room").dataset.robotY = shown.robot[1].toFixed(1);
