@@ -174,3 +174,45 @@ def test_the_loop_keeps_type_histories_only_for_a_selector_that_samples_them(mod
     else:
         with pytest.raises(TypeHistoryNotKept):
             post.sample(np.random.default_rng(0), 3)
+
+
+@pytest.mark.parametrize("stall_s", [None, 3.0])
+def test_a_goal_that_leaves_the_robot_where_it_is_is_given_up_after_stall_s(monkeypatch, stall_s):
+    """A blocked goal (the controller says "running" but the robot does not move) is given
+    up after ``stall_s`` without motion, or only after the paper's ``goal_timeout_s``
+    without it; motion (beyond a camera's noise) starts the count again."""
+    import bayesteach.teaching.loop as loop_mod
+    from bayesteach.teaching.loop import GoalFollower, LoopParams
+    from bayesteach.world.controller import GoalStatus
+    from bayesteach.world.physics import STOP, WorldParams
+
+    monkeypatch.setattr(loop_mod, "plan", lambda seen, goal, wp, tuning: (GoalStatus.RUNNING,
+                                                                          STOP))
+    balls = np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1100.0]])
+    follow = GoalFollower(WorldParams(), LoopParams(goal_timeout_s=30.0))
+    follow.start((Approach(1, 400.0),), 0.0, stall_s=stall_s)
+
+    def first_replan(poses):
+        for t, pose in poses:
+            if follow.decide(Snapshot(np.asarray(pose), balls, 0), t)[1]:
+                return t
+        return None
+
+    still = [(0.2 * i, [1500.0, 1000.0, 0.0]) for i in range(200)]
+    assert first_replan(still) == (pytest.approx(3.2) if stall_s else pytest.approx(30.2))
+    # 3 mm of jitter is not motion; 20 mm every 2 s is
+    follow.start((Approach(1, 400.0),), 0.0, stall_s=stall_s)
+    jitter = [(0.2 * i, [1500.0 + 3.0 * (-1) ** i, 1000.0, 0.0]) for i in range(200)]
+    assert first_replan(jitter) == (pytest.approx(3.2) if stall_s else pytest.approx(30.2))
+    follow.start((Approach(1, 400.0),), 0.0, stall_s=stall_s)
+    moving = [(0.2 * i, [1500.0 + 20.0 * (i // 10), 1000.0, 0.0]) for i in range(200)]
+    assert first_replan(moving) == pytest.approx(30.2)
+
+
+def test_the_info_selector_gives_up_a_stalled_goal_and_the_paper_selector_does_not():
+    from bayesteach.teaching.actions import InfoSelector, Plan
+
+    assert Plan(goals=(), label="x").stall_s is None
+    assert InfoSelector().stall_s == 3.0
+    with pytest.raises(ValueError, match="stall_s"):
+        InfoSelector(stall_s=0.0)

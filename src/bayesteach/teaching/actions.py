@@ -18,6 +18,7 @@ for the robot until its next decision. Selectors are picked by name from :data:`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -44,6 +45,9 @@ class Plan:
     showing: bool = False        # acting out a task the model is confident of
     horizon_s: float | None = None  # re-plan after this long even if the goals run on
     speed_limit: float | None = None  # drive no faster (mm/s); None: the robot's top speed
+    #: re-plan when the robot has not moved for this long while a goal runs (None: wait for
+    #: the loop's ``goal_timeout_s``, as the paper does)
+    stall_s: float | None = None
 
 
 class Selector(Protocol):
@@ -133,12 +137,19 @@ class InfoSelector:
     name = "info"
     samples_type_histories = False
 
-    def __init__(self, exploit_bonus: float = 0.5, min_info: float = 1e-4) -> None:
+    def __init__(self, exploit_bonus: float = 0.5, min_info: float = 1e-4,
+                 stall_s: float = 3.0) -> None:
         if not (isinstance(exploit_bonus, int | float) and exploit_bonus >= 0):
             raise ValueError(f"exploit_bonus must be a number >= 0, got {exploit_bonus!r}")
         if not (isinstance(min_info, int | float) and min_info >= 0):
             raise ValueError(f"min_info must be a number >= 0, got {min_info!r}")
+        if not (isinstance(stall_s, int | float) and math.isfinite(stall_s) and stall_s > 0):
+            raise ValueError(f"stall_s must be a positive number, got {stall_s!r}")
         self.exploit_bonus = float(exploit_bonus)
+        #: a goal that has not moved the robot for this long is given up (the robot is
+        #: blocked: standing still teaches the teacher nothing, and the paper's 30 s timeout
+        #: is half a minute of a robot that looks broken)
+        self.stall_s = float(stall_s)
         #: nats per second below which no candidate counts as a question worth asking
         self.min_info = float(min_info)
         self.last_scores: list[tuple[str, float]] = []
@@ -157,7 +168,7 @@ class InfoSelector:
                             showing=True)
             return Plan(goals=show.goals, label=f"showing: {show.label}",
                         wait_s=max(show.wait_s, 4.0), showing=True,
-                        speed_limit=show.speed_mm_s)
+                        speed_limit=show.speed_mm_s, stall_s=self.stall_s)
         w = posterior.static_probs()
         # information about the task at the resolution the model says matters (its
         # decision_index when it has one: no reward for splitting hairs; several rows are
@@ -186,7 +197,8 @@ class InfoSelector:
         self.last_scores = [(b.label, float(x)) for b, x in zip(options, scores_a, strict=True)]
         self._last = (pick.label, snap) if pick.goals else None
         return Plan(goals=pick.goals, label=pick.label, wait_s=pick.wait_s,
-                    horizon_s=pick.horizon_s, speed_limit=pick.speed_mm_s)
+                    horizon_s=pick.horizon_s, speed_limit=pick.speed_mm_s,
+                    stall_s=self.stall_s)
 
 
 def _mean_information(w: np.ndarray, p_press: np.ndarray, partitions: np.ndarray,

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import separations
+from ..geometry import separations, wrap_angle
 from ..inference import InconsistentEvidence, MemoryCapExceeded
 from ..models import DEFAULT_MODEL, MODELS, LearnedTask
 from ..replay import SignalReport, make_engine, make_model, signal_report
@@ -88,11 +88,16 @@ class Execution:
 class GoalFollower:
     """Drives the world through a plan's goals, one physics step at a time (VI.J).
 
-    Each goal runs until the controller reports it reached (then the next one), failed, or
-    ``goal_timeout_s`` passed; after the last goal the robot holds still. :meth:`step`
-    says when to re-plan: a failed or timed-out goal, or ``replan_wait_s`` after the last
-    goal was reached. Every learner that acts through controller goals shares this.
+    Each goal runs until the controller reports it reached (then the next one), failed,
+    ``goal_timeout_s`` passed, or (with ``stall_s``) the robot has not moved for ``stall_s``;
+    after the last goal the robot holds still. :meth:`step` says when to re-plan: a failed,
+    timed-out or stalled goal, or ``replan_wait_s`` after the last goal was reached. Every
+    learner that acts through controller goals shares this.
     """
+
+    #: what counts as moving for ``stall_s``: this far (mm) or this much turning (rad) from
+    #: where the robot was when it last moved (above a camera's noise)
+    STALL_MM, STALL_RAD = 15.0, math.radians(5.0)
 
     def __init__(self, world_params: WorldParams, params: LoopParams,
                  camera_rng: np.random.Generator | None = None) -> None:
@@ -101,11 +106,15 @@ class GoalFollower:
         self.start((), 0.0)
 
     def start(self, goals: tuple, t: float, wait_s: float | None = None,
-              horizon_s: float | None = None, speed_limit: float | None = None) -> None:
+              horizon_s: float | None = None, speed_limit: float | None = None,
+              stall_s: float | None = None) -> None:
         """Follow ``goals`` from time ``t``; re-plan ``wait_s`` after the last (default:
-        ``params.replan_wait_s``), or ``horizon_s`` after ``t`` whatever the goals; drive no
-        faster than ``speed_limit`` mm/s (None: the robot's top speed)."""
+        ``params.replan_wait_s``), or ``horizon_s`` after ``t`` whatever the goals, or when a
+        goal has not moved the robot for ``stall_s`` (None: only ``goal_timeout_s``); drive
+        no faster than ``speed_limit`` mm/s (None: the robot's top speed)."""
         self.goals, self.index = tuple(goals), 0
+        self.stall_s = stall_s
+        self._still: tuple[np.ndarray, float] | None = None   # (pose, since) while a goal runs
         self.tuning = DEFAULT_TUNING if speed_limit is None else \
             dataclasses.replace(DEFAULT_TUNING, speed_limit=speed_limit)
         self.goal_since = self.waiting_since = self.started = t
@@ -122,9 +131,11 @@ class GoalFollower:
             if status is GoalStatus.REACHED:
                 self.index += 1
                 self.goal_since = t
+                self._still = None
                 if self.index == len(self.goals):
                     self.waiting_since = t
-            elif status is GoalStatus.FAILED or t - self.goal_since > p.goal_timeout_s:
+            elif status is GoalStatus.FAILED or t - self.goal_since > p.goal_timeout_s \
+                    or self._stalled(seen, t):
                 log.debug("goal %s %s at t=%.2f: re-planning", self.goals[self.index],
                           status.value, t)
                 action, replan = STOP, True
@@ -133,6 +144,18 @@ class GoalFollower:
         if t - self.started >= self.horizon_s:
             replan = True
         return action, replan
+
+    def _stalled(self, seen: Snapshot | WorldState, t: float) -> bool:
+        """Whether the running goal has left the robot where it was for ``stall_s``."""
+        if self.stall_s is None:
+            return False
+        pose = np.asarray(seen.robot, dtype=float)
+        if self._still is None or \
+                float(np.hypot(*(pose[:2] - self._still[0][:2]))) > self.STALL_MM or \
+                abs(float(wrap_angle(pose[2] - self._still[0][2]))) > self.STALL_RAD:
+            self._still = (pose, t)
+            return False
+        return t - self._still[1] > self.stall_s
 
     def step(self, world: WorldState) -> tuple[WorldState, bool]:
         """The simulated world one step later, and whether the robot should re-plan now."""
@@ -334,7 +357,7 @@ class TeachingLoop:
                                          self.engine.context, self.snapshot(), self.rng,
                                          world_params=self.world_params)
         self._follow.start(self.plan.goals, self.t, self.plan.wait_s, self.plan.horizon_s,
-                           self.plan.speed_limit)
+                           self.plan.speed_limit, self.plan.stall_s)
         log.debug("t=%.2f plan %s (%s)", self.t, self.plan.goals, self.plan.label)
 
 
