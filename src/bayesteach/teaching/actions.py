@@ -181,7 +181,7 @@ class InfoSelector:
         gain = _mean_information(w, p_press, task, np.asarray(model.task_index)) \
             / np.maximum([b.duration_s for b in options], 0.5)
         scores_a = gain * np.where([b.exploit for b in options], 1.0 + self.exploit_bonus, 1.0)
-        if self._last is not None and _same_place(self._last[1], snap):
+        if self._last is not None and same_place(self._last[1], snap):
             # the motion picked last time left the robot where it was (its goal was done or
             # failed at once): never pick it again from here, or the robot stalls for good
             scores_a = np.where([b.label == self._last[0] and bool(b.goals) for b in options],
@@ -232,7 +232,7 @@ def _sum_runs(w: np.ndarray, p: np.ndarray, starts: np.ndarray):
     return np.add.reduceat(w, starts), np.add.reduceat(p * w, starts, axis=1)
 
 
-def _same_place(a: Snapshot, b: Snapshot, mm: float = 10.0, rad: float = 0.05) -> bool:
+def same_place(a: Snapshot, b: Snapshot, mm: float = 10.0, rad: float = 0.05) -> bool:
     """The robot has not moved (nor turned, nor taken or left a ball) between ``a`` and ``b``."""
     return (a.held == b.held and float(np.hypot(*(a.robot[:2] - b.robot[:2]))) < mm
             and abs(float(wrap_angle(a.robot[2] - b.robot[2]))) < rad)

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import separations, wrap_angle
+from ..geometry import separations
 from ..inference import InconsistentEvidence, MemoryCapExceeded
 from ..models import DEFAULT_MODEL, MODELS, LearnedTask
 from ..replay import SignalReport, make_engine, make_model, signal_report
@@ -47,7 +47,7 @@ from ..world.physics import (
     observe,
     transition,
 )
-from .actions import SELECTORS, Plan
+from .actions import SELECTORS, Plan, same_place
 from .platform import Platform, SimPlatform, as_world
 from .teachers import Teacher
 
@@ -114,7 +114,7 @@ class GoalFollower:
         no faster than ``speed_limit`` mm/s (None: the robot's top speed)."""
         self.goals, self.index = tuple(goals), 0
         self.stall_s = stall_s
-        self._still: tuple[np.ndarray, float] | None = None   # (pose, since) while a goal runs
+        self._still: tuple[Any, float] | None = None   # (seen, since) while a goal runs
         self.tuning = DEFAULT_TUNING if speed_limit is None else \
             dataclasses.replace(DEFAULT_TUNING, speed_limit=speed_limit)
         self.goal_since = self.waiting_since = self.started = t
@@ -149,11 +149,9 @@ class GoalFollower:
         """Whether the running goal has left the robot where it was for ``stall_s``."""
         if self.stall_s is None:
             return False
-        pose = np.asarray(seen.robot, dtype=float)
         if self._still is None or \
-                float(np.hypot(*(pose[:2] - self._still[0][:2]))) > self.STALL_MM or \
-                abs(float(wrap_angle(pose[2] - self._still[0][2]))) > self.STALL_RAD:
-            self._still = (pose, t)
+                not same_place(self._still[0], seen, self.STALL_MM, self.STALL_RAD):
+            self._still = (seen, t)
             return False
         return t - self._still[1] > self.stall_s
 
