@@ -433,3 +433,58 @@ def test_no_import_cycle_between_tuning_and_evaluation():
     imported = [(n.module or "") + ":" + ",".join(a.name for a in n.names)
                 for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
     assert imported and not [m for m in imported if "tuning" in m]
+
+
+# ---- one episode of the grid, reproduced (evaluate --episode N [--sessions DIR]) ----------
+def test_one_episode_is_the_full_runs_episode_and_its_session_replays(tmp_path):
+    from bayesteach.evaluation import episode_lines, reproduce_episode, session_file_name
+    from bayesteach.replay import infer_session
+    from bayesteach.session import read_session
+
+    cfg = EvalConfig(algorithms=("bayes", "counting"),
+                     teachers=("shaping", "sabl:mu=0.3,epsilon=0.2"), **TINY)
+    full = [r for r in run_grid(jobs_for(cfg)) if r["episode"] == 1]
+    one = reproduce_episode(cfg, 1, tmp_path / "sessions")
+    assert _strip(full) == [{k: v for k, v in r.items() if k != "session_file"}
+                            for r in _strip(one)]
+    for r in one:
+        if r["algorithm"] == "counting":
+            assert r["session_file"] is None       # a baseline has no session file
+            continue
+        path = Path(r["session_file"])
+        assert path.name == session_file_name(r["algorithm"], r["teacher"], 1)
+        # the file replays to the episode's answer (the engine reading the recorded events)
+        session = read_session(path)
+        report = infer_session(session, DEFAULT_MODEL, "collapsed")
+        assert len(report.signals) == r["signals"]
+        lt = report.learned
+        assert (lt.mov, lt.wrt) == (r["learned"]["mov"], r["learned"]["wrt"])
+        assert lt.distance_mm == pytest.approx(r["learned"]["distance_mm"], abs=1e-6)
+    lines = episode_lines(one)
+    assert len(lines) == 4 and lines[0].startswith(f"{BAYES} / shaping / episode 1: truth (")
+
+
+def test_episode_on_the_command_line(tmp_path, capsys):
+    assert main(["--algorithms", "bayes", "--teachers", "final-only", "--seed", "5",
+                 "--max-teaching-s", "40", "--episode", "0", "--sessions",
+                 str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{BAYES} / final-only / episode 0: truth (") and "; session " in out
+    assert [p.name for p in tmp_path.iterdir()] == [
+        session_name := f"bayes_{DEFAULT_MODEL}__final-only__ep0.jsonl"]
+    assert (tmp_path / session_name).stat().st_size > 0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--sessions", "x"], "--sessions needs --episode N"),
+    (["--episode", "1", "--report", "r.md"], "it takes no --report"),
+    (["--episode", "1", "--json", "r.json"], "it takes no --json"),
+    (["--episode", "-1"], "--episode must be >= 0, got -1"),
+])
+def test_bad_episode_options_are_one_line_errors(argv, message, capsys, tmp_path,
+                                                 monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["--algorithms", "append", "--quiet", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not any(tmp_path.iterdir())        # nothing written

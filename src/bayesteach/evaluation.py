@@ -82,6 +82,7 @@ __all__ = [
     "Job",
     "analyse",
     "breakdown",
+    "episode_lines",
     "episode_setup",
     "git_commit",
     "jobs_for",
@@ -92,9 +93,12 @@ __all__ = [
     "parse_teacher_spec",
     "plot_curves",
     "register",
+    "reproduce_episode",
+    "run_episode_job",
     "run_grid",
     "run_job",
     "sabl_grid",
+    "session_file_name",
     "split_arm",
     "split_teachers",
     "summarise",
@@ -417,9 +421,9 @@ def jobs_for(cfg: EvalConfig, params: dict[str, Any] | None = None) -> list[Job]
             for t in cfg.teachers for e in range(cfg.episodes)]
 
 
-def run_job(job: Job) -> dict[str, Any]:
-    """Run one episode; its JSON record (``EpisodeResult.to_json`` plus ``episode``), with
-    ``algorithm`` the arm and ``teacher`` the spec."""
+def run_episode_job(job: Job) -> Any:
+    """Run one episode of the grid: its :class:`~bayesteach.baselines.EpisodeResult` (for
+    the Bayesian learner, with the teaching ``session``)."""
     from .baselines import ALGORITHMS
 
     cfg = job.config
@@ -427,10 +431,73 @@ def run_job(job: Job) -> dict[str, Any]:
     teacher = cfg.make_teacher(job.teacher, task,
                                np.random.default_rng(_child(cfg.seed, job.episode, 2)))
     base, model = split_arm(job.algorithm)
-    res = ALGORITHMS[base].run(teacher, task, robot_seed, world=layout, params=job.params,
-                               model=model, max_teaching_s=cfg.max_teaching_s)
+    return ALGORITHMS[base].run(teacher, task, robot_seed, world=layout, params=job.params,
+                                model=model, max_teaching_s=cfg.max_teaching_s)
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one episode; its JSON record (``EpisodeResult.to_json`` plus ``episode``), with
+    ``algorithm`` the arm and ``teacher`` the spec."""
+    res = run_episode_job(job)
     return {"episode": job.episode, **res.to_json(), "algorithm": job.algorithm,
             "teacher": job.teacher}
+
+
+def session_file_name(arm: str, teacher: str, episode: int) -> str:
+    """The file :func:`reproduce_episode` writes a session to: ``<arm>__<teacher>__ep<N>
+    .jsonl``, every character but letters, digits, ``-``, ``_``, ``.`` and ``=`` made ``_``."""
+    def safe(text: str) -> str:
+        return "".join(c if c.isalnum() or c in "-_.=" else "_" for c in text)
+
+    return f"{safe(arm)}__{safe(teacher)}__ep{episode}.jsonl"
+
+
+def reproduce_episode(cfg: EvalConfig, episode: int, sessions: Path | None = None,
+                      params: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """Episode ``episode`` of every (arm, teacher) cell of ``cfg``, as the grid runs it.
+
+    The same task, room, teacher generator and robot seed as in ``run_grid`` (module
+    docstring): the records are those of the full run, to the last digit. With ``sessions``
+    (a directory), each Bayesian arm's teaching session is written there as a session file
+    (:func:`session_file_name`), for ``bayesteach infer``, the page's replay, or the store.
+    Each record gets ``session_file`` (None for the baselines).
+    """
+    from .session import write_session
+
+    if isinstance(episode, bool) or not isinstance(episode, int) or episode < 0:
+        raise ValueError(f"episode must be an int >= 0, got {episode!r}")
+    params = params or {}
+    out = []
+    for arm in cfg.arms:
+        for spec in cfg.teachers:
+            job = Job(arm, spec, episode, cfg, params.get(split_arm(arm)[0]))
+            res = run_episode_job(job)
+            path = None
+            if sessions is not None and res.session is not None:
+                sessions.mkdir(parents=True, exist_ok=True)
+                path = sessions / session_file_name(arm, spec, episode)
+                write_session(res.session, path)
+            out.append({"episode": episode, **res.to_json(), "algorithm": arm,
+                        "teacher": spec, "session_file": None if path is None else str(path)})
+    return out
+
+
+def episode_lines(records: Sequence[dict[str, Any]]) -> list[str]:
+    """One line per record of :func:`reproduce_episode`: truth, answer, right or not."""
+    lines = []
+    for r in records:
+        t, lt = r["task"], r["learned"]
+        d = "?" if lt["distance_mm"] is None else f"{lt['distance_mm']:.0f} mm"
+        verdict = "right" if r["success"] else ("pair right" if r["pair_correct"]
+                                                else "wrong")
+        line = (f"{r['algorithm']} / {r['teacher']} / episode {r['episode']}: truth "
+                f"({t['mov']}, {t['wrt']}, {t['distance_mm']:.0f} mm), learned "
+                f"({lt['mov']}, {lt['wrt']}, {d}) {verdict}, {r['signals']} presses, "
+                f"{r['teaching_time_s']:.1f} s")
+        if r.get("session_file"):
+            line += f"; session {r['session_file']}"
+        lines.append(line)
+    return lines
 
 
 # --------------------------------------------------------------------------------------
@@ -1190,6 +1257,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--max-teaching-s", "--max-teaching", dest="max_teaching", type=float,
                    default=900.0, help="session limit, simulated s (default: 900)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--episode", type=int, default=None, metavar="N",
+                   help="run only episode N (0-based) of every cell, as the full run has "
+                        "it to the last digit, and print one line per cell")
+    p.add_argument("--sessions", metavar="DIR", default=None,
+                   help="with --episode: write the Bayesian arms' teaching sessions to DIR "
+                        "(for bayesteach infer)")
     p.set_defaults(func=cmd_evaluate, command_line=None)
     return p
 
@@ -1267,6 +1340,23 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers must be in 1..{MAX_WORKERS}, got {args.workers}")
     from .outputs import output_target
 
+    if args.sessions is not None and args.episode is None:
+        raise ValueError("--sessions needs --episode N (the episode whose sessions to write)")
+    if args.episode is not None:
+        for flag, given in (("--from-json", args.from_json), ("--report", args.report),
+                            ("--json", args.json_path)):
+            if given:
+                raise ValueError(f"--episode runs one episode per cell; it takes no {flag}")
+        if args.episode < 0:
+            raise ValueError(f"--episode must be >= 0, got {args.episode}")
+        sessions = None
+        if args.sessions is not None:
+            sessions = Path(args.sessions)
+            if sessions.exists() and not sessions.is_dir():
+                raise ValueError(f"--sessions {args.sessions}: not a directory")
+        records = reproduce_episode(config_from_args(args), args.episode, sessions)
+        print("\n".join(episode_lines(records)))
+        return 0
     for path in (args.json_path, args.report):   # a directory fails before the run
         if path is not None:
             output_target(path)

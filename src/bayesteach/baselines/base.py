@@ -50,7 +50,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -292,6 +292,9 @@ class EpisodeResult:
         learned task had no distance, nothing was executed).
     model : str or None
         The Bayesian learner's model (None for the baselines).
+    session : Session or None
+        The Bayesian learner's teaching session, as ``simulate`` recorded it (None for the
+        baselines; not part of :meth:`to_json`).
     """
 
     algorithm: str
@@ -309,6 +312,8 @@ class EpisodeResult:
     mistakes: int = 0
     wall_time_s: float = 0.0
     model: str | None = None
+    #: the Bayesian learner's teaching session (None for the baselines); not in the JSON
+    session: Any = field(default=None, repr=False, compare=False)
 
     @property
     def n_signals(self) -> int:
@@ -531,4 +536,4 @@ def run_bayes(teacher: Teacher, task: Task, seed: int, *,
         teaching_time_s=res.teaching_time_s, gave_up=res.gave_up,
         execution_status=ex.status, execution_error_mm=ex.error_mm, completed=completed,
         policy=False, mistakes=_mistakes(teacher), wall_time_s=time.perf_counter() - wall0,
-        model=model)
+        model=model, session=res.session)
