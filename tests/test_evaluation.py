@@ -230,6 +230,22 @@ def test_report_from_records(tmp_path):
     # the by-teacher tables: success (pair rate); median signals to learn · teaching time
     assert "| shaping | 100 % (100 %) | 100 % (100 %) |" in text
     assert "| shaping | 3 · 50 s | 3 · 50 s |" in text
+    # every episode succeeded: none to list; the baseline is not listed
+    assert "- `bayes:woodward2009`, `shaping`: 0 of 3\n" in text
+    assert "- `tamer`, `shaping`" not in text
+
+
+def test_failed_episodes_are_listed_per_bayesian_cell():
+    from bayesteach.evaluation import failed_episodes
+
+    recs = [{"algorithm": a, "teacher": t, "episode": e, "success": ok}
+            for a in ("bayes:progress", "counting") for t in ("shaping", "sabl")
+            for e, ok in enumerate([True, False, True, False, False])]
+    text = failed_episodes(recs, ["bayes:progress", "counting"], ["shaping", "sabl"])
+    assert text == ("- `bayes:progress`, `shaping`: 3 of 5: 1, 3, 4\n"
+                    "- `bayes:progress`, `sabl`: 3 of 5: 1, 3, 4")
+    assert failed_episodes(recs, ["bayes:progress"], ["sabl"], limit=2) == \
+        "- `bayes:progress`, `sabl`: 3 of 5: 1, 3, and 1 more"
 
 
 def test_report_title_names_what_is_compared():

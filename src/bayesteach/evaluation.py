@@ -84,6 +84,7 @@ __all__ = [
     "breakdown",
     "episode_lines",
     "episode_setup",
+    "failed_episodes",
     "git_commit",
     "jobs_for",
     "learning_curves",
@@ -906,6 +907,26 @@ def teacher_tables(rows: Sequence[dict[str, Any]], arms: Sequence[str],
             + "\n\n**Median signals to learn · median teaching time**\n\n" + "\n".join(out2))
 
 
+def failed_episodes(records: Sequence[dict[str, Any]], arms: Sequence[str],
+                    teachers: Sequence[str], limit: int = 40) -> str:
+    """Per Bayesian arm and teacher, the episodes that did not succeed (a Markdown list;
+    at most ``limit`` numbers a cell), for ``evaluate --episode N``."""
+    lines = []
+    for arm in arms:
+        if split_arm(arm)[0] != "bayes":
+            continue
+        for teacher in teachers:
+            cell = [r for r in records if r["algorithm"] == arm and r["teacher"] == teacher]
+            if not cell:
+                continue
+            bad = sorted(r["episode"] for r in cell if not r["success"])
+            shown = ", ".join(str(e) for e in bad[:limit])
+            more = f", and {len(bad) - limit} more" if len(bad) > limit else ""
+            lines.append(f"- `{arm}`, `{teacher}`: {len(bad)} of {len(cell)}"
+                         + (f": {shown}{more}" if bad else ""))
+    return "\n".join(lines)
+
+
 def _pct(v: float | None) -> str:
     return "—" if v is None else f"{100 * v:.0f} %"
 
@@ -1115,6 +1136,14 @@ signals to learn; their median is the signal efficiency of the episodes that did
 last four columns classify the episodes that did not succeed (after at least one press);
 *separation*: (Mov, WRT) right but the separation more than 50 mm off or never learned (a
 policy learner: its policy did not perform the task).
+
+## Episodes that did not succeed
+
+{failed_episodes(records, arms, teachers)}
+
+To look at one, add `--episode N --sessions DIR` to the command above: it runs episode N of
+every cell as this run did and writes the Bayesian arms' sessions to DIR, for `bayesteach
+infer` (how each press was read).
 
 ## Paired with the Bayesian learner
 
