@@ -11,7 +11,8 @@ import pytest
 EXAMPLES = Path(__file__).parents[1] / "examples"
 
 
-@pytest.mark.parametrize("script", ["engines_side_by_side.py", "paper_session.py"])
+@pytest.mark.parametrize("script", ["engines_side_by_side.py", "paper_session.py",
+                                    "inspect_episode.py"])
 def test_example_runs(script, tmp_path):
     before = (EXAMPLES / "paper_session.jsonl").read_bytes()
     r = subprocess.run([sys.executable, str(EXAMPLES / script)], capture_output=True,
