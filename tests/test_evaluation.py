@@ -153,6 +153,9 @@ def test_command_writes_json_and_report(tmp_path):
     data = json.loads(out.read_text())
     assert data["config"]["noisy_epsilon"] == 0.5 and data["config"]["noisy_mu"] == 0.2
     assert data["config"]["max_teaching_s"] == 30.0
+    # the packages the numbers depend on are recorded (another NumPy build may round sums
+    # differently) and the report says which
+    assert data["meta"]["numpy"] == np.__version__ and data["meta"]["scipy"]
     assert [(r["algorithm"], r["teacher"]) for r in data["rows"]] == [
         (BAYES, "final-only"), (BAYES, "noisy"), ("append", "final-only"),
         ("append", "noisy")]
@@ -163,6 +166,7 @@ def test_command_writes_json_and_report(tmp_path):
     text = report.read_text()
     assert text.startswith("# Evaluation: the Bayesian learner and the append baseline\n")
     assert f"| {BAYES} | final-only | 2 |" in text and "docs/eval_curves.png" in text
+    assert f"NumPy {np.__version__}, SciPy " in " ".join(text.split())
     assert (tmp_path / "docs" / "eval_curves.png").stat().st_size > 10_000
     # the report can be rebuilt from the JSON without running anything
     report.unlink()

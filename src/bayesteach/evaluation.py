@@ -458,7 +458,8 @@ def reproduce_episode(cfg: EvalConfig, episode: int, sessions: Path | None = Non
     """Episode ``episode`` of every (arm, teacher) cell of ``cfg``, as the grid runs it.
 
     The same task, room, teacher generator and robot seed as in ``run_grid`` (module
-    docstring): the records are those of the full run, to the last digit. With ``sessions``
+    docstring): the records are those of the full run, to the last digit on the same
+    machine and packages (report's setup line). With ``sessions``
     (a directory), each Bayesian arm's teaching session is written there as a session file
     (:func:`session_file_name`), for ``bayesteach infer``, the page's replay, or the store.
     Each record gets ``session_file`` (None for the baselines).
@@ -1078,7 +1079,12 @@ def write_report(result: dict[str, Any], path: Path, *, figure_dir: Path | None 
         f"selector, collapsed engine). {_teachers_text(cfg)} Code at commit "
         f"{meta.get('commit') or '?'}; {meta.get('episodes_run', len(records))} episodes in "
         f"{meta.get('wall_s', 0) / 60:.0f} min on {meta.get('workers', '?')} worker(s) "
-        f"({meta.get('backend', 'local')}), Python {meta.get('python', '?')}.", width=92)
+        f"({meta.get('backend', 'local')}), Python {meta.get('python', '?')}"
+        + (f", NumPy {meta['numpy']}, SciPy {meta.get('scipy', '?')} on "
+           f"{meta.get('machine', '?')}" if meta.get("numpy") else "")
+        + ". Results repeat to the last digit on the same machine and packages; another "
+          "NumPy build may round some sums differently and change a cell by an episode or "
+          "two.", width=92)
     # one figure per report: EVALUATION.md's is eval_curves.png, another report's is named
     # after it (EVALUATION-people.md: evaluation-people_curves.png)
     png = figure_dir / ("eval_curves.png" if path.stem == "EVALUATION"
@@ -1288,7 +1294,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--episode", type=int, default=None, metavar="N",
                    help="run only episode N (0-based) of every cell, as the full run has "
-                        "it to the last digit, and print one line per cell")
+                        "it (to the last digit on the same machine and packages), and print "
+                        "one line per cell")
     p.add_argument("--sessions", metavar="DIR", default=None,
                    help="with --episode: write the Bayesian arms' teaching sessions to DIR "
                         "(for bayesteach infer)")
@@ -1427,7 +1434,14 @@ def main_evaluate(cfg: EvalConfig, *, workers: int = 1, backend: str = "local",
                        progress=progress)
     wall = {a: float(np.mean([r["wall_time_s"] for r in records if r["algorithm"] == a]))
             for a in cfg.arms}
+    import scipy
+
+    # the numbers are reproducible on one machine with one set of packages; another NumPy
+    # build rounds some sums differently, and a session is chaotic enough for that to change
+    # a cell by an episode or two (EVALUATION-robustness.md at 786bd4c and 7b89730)
     meta = {"commit": commit, "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__,
+            "machine": platform.machine(),
             "workers": workers, "backend": backend, "episodes_run": len(records),
             "wall_s": time.perf_counter() - t0, "mean_episode_wall_s": wall}
     return analyse({"config": cfg.to_json(), "command": command, "meta": meta,
