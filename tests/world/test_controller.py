@@ -23,6 +23,7 @@ from bayesteach.world.controller import (
     execute,
     plan,
     reached,
+    round_path,
     status,
 )
 from bayesteach.world.env import BallRoomEnv
@@ -344,6 +345,55 @@ def test_carry_to_a_bearing_behind_a_wall_fails():
         Carry(2, 300.0, float("nan"))
     with pytest.raises(ValueError, match="bearing"):
         bearing_spot(s, Carry(2, 300.0), P)
+
+
+def _ready_to_go_round(sep: float, far_ball=(400.0, 400.0)) -> WorldState:
+    """Ball 1 in the ring, ``sep`` from ball 2, the robot behind it facing ball 2."""
+    centre, phi = np.array([1500.0, 1500.0]), 0.3
+    out = np.array([math.cos(phi), math.sin(phi)])
+    robot = centre + (sep + P.ring_distance) * out
+    return WorldState(robot=[*robot, phi + math.pi], held=1,
+                      balls=[centre + sep * out, centre, far_ball])
+
+
+@pytest.mark.parametrize("sep", [160.0, 300.0, 600.0, 900.0])
+@pytest.mark.parametrize("turn", [0.4, -1.0, 1.6])
+def test_going_round_keeps_the_held_ball_on_its_circle(sep, turn):
+    """A Carry with a bearing takes the held ball round the target on its circle (the ball
+    steered as a point ahead of the axle, the robot trailing it), not by driving the robot
+    to the spot: the separation holds all the way, as a person watching expects; and
+    ``round_path`` (what a forecast uses) ends where the controller does."""
+    s = _ready_to_go_round(sep)
+    goal = Carry(2, sep, 0.3 + turn)
+    tuning = Tuning(speed_limit=150.0)
+    seen = []
+    final, st = execute(s, goal, P, timeout=TIMEOUT, tuning=tuning,
+                        on_step=lambda w: seen.append(_separation(w, 1, 2)))
+    assert st is GoalStatus.REACHED
+    assert max(abs(x - sep) for x in seen) < 5.0
+    r, there = final.balls[0] - final.balls[1], bearing_spot(s, goal, P) - s.balls[1]
+    off = math.atan2(r[1], r[0]) - math.atan2(there[1], there[0])
+    assert abs(math.remainder(off, 2 * math.pi)) < TU.bearing_tolerance
+    path = round_path(s, goal, P, tuning, dt=0.05, duration=TIMEOUT)
+    assert path is not None
+    assert np.hypot(*(path[-1, :2] - final.robot[:2])) < 10.0
+    assert abs(len(path) * 0.05 - (final.t - s.t)) < 0.5
+
+
+def test_going_round_too_close_or_past_a_ball_drives_to_the_spot():
+    """Where the robot trailing the ball would touch the target (the ball closer than
+    about 1.5 ring distances) or another ball lies by the way, the controller drives to the
+    spot as before, and round_path says so (None)."""
+    tuning = Tuning(speed_limit=150.0)
+    for s, goal in [(_ready_to_go_round(120.0), Carry(2, 120.0, 1.3)),
+                    (_ready_to_go_round(500.0, far_ball=(1500.0 + 500.0 * math.cos(0.9),
+                                                         1500.0 + 500.0 * math.sin(0.9))),
+                     Carry(2, 500.0, 1.3))]:
+        assert round_path(s, goal, P, tuning) is None
+        final, st = execute(s, goal, P, timeout=TIMEOUT, tuning=tuning)
+        assert st is GoalStatus.REACHED
+    with pytest.raises(ValueError, match="bearing"):
+        round_path(s, Carry(2, 300.0), P)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

@@ -27,6 +27,7 @@ from ..world.controller import (
     GoalStatus,
     Release,
     bearing_spot,
+    round_path,
     status,
 )
 from ..world.physics import WorldParams
@@ -47,7 +48,9 @@ class Kinematics:
     sweep_speed_mm_s: float = 80.0
     sweep_step_mm: float = 60.0
     turn_rad_s: float = 2.0
-    ring_mm: float = 150.0          # robot centre to a held ball's centre
+    #: robot centre to a held ball's centre (mm): the default room's ring distance;
+    #: :func:`behaviours` takes the room's own when it is given
+    ring_mm: float = WorldParams().ring_distance
     frame_s: float = 0.4            # forecast step
     max_frames: int = 15            # forecast at most this far ahead (6 s)
     min_carry_mm: float = 90.0
@@ -208,7 +211,15 @@ def orbit(snap: Snapshot, t0: float, wrt: int, sep: float, turn: float, k: Kinem
     # (a candidate that does nothing while its forecast moves would be picked again forever)
     if spot is None or status(snap, goal, params) is not GoalStatus.RUNNING:
         return None
-    poses = _poses(snap.robot, spot, w, k, speed=k.place_speed_mm_s, held=bool(h))
+    path = round_path(snap, goal, params, replace(DEFAULT_TUNING, speed_limit=k.place_speed_mm_s),
+                      dt=k.frame_s / 4, duration=k.frame_s * k.max_frames) if h else None
+    if path is not None:
+        # the controller takes the ball round on its circle, the robot trailing it
+        poses = list(path[3::4])
+        if len(path) % 4:
+            poses.append(path[-1])     # reached between two frames
+    else:
+        poses = _poses(snap.robot, spot, w, k, speed=k.place_speed_mm_s, held=bool(h))
     return _behaviour("orbit", (goal,), f"{what} round ball {wrt} at {sep:.0f} mm",
                       _forecast(snap, t0, poses, h, k), k, False, k.place_speed_mm_s)
 
@@ -263,6 +274,8 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
     ``world_params`` is the room the robot drives in: carrying a ball round WRT is a
     candidate only where it is known (its free spots depend on the walls)."""
     k = k if k is not None else Kinematics()
+    if world_params is not None:
+        k = replace(k, ring_mm=world_params.ring_distance)
     t0 = context.t if context.t is not None else 0.0
     lt = model.learned_task(posterior, context)
     # forecast only tasks that still matter, and probe only balls and pairs that do

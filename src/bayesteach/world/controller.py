@@ -44,6 +44,10 @@ turns in place when the heading error exceeds ``drive_cone``. A capture approach
 ball along a corridor clear of other balls, via a staging point on another side when a
 ball or a wall is in the way; an approach or a carry goes to the nearest free spot on the
 circle round the ball and finishes radially (facing the ball, forwards or backwards);
+a carry with a bearing, the held ball already on its circle, takes the ball round on the
+circle instead (the ball steered as a point ahead of the axle, the robot trailing it on
+the inside), so that its separation from the target holds all the way, where the way is
+clear and the target far enough for the trailing robot to pass it (:func:`round_path`);
 balls lying across a straight path are passed by a waypoint beside them. With an empty
 ring every action goes through a *shield*: if the ring would be swung or driven onto a
 ball that is not being captured, the robot first moves away from that ball (this is also
@@ -92,6 +96,7 @@ __all__ = [
     "execute",
     "plan",
     "reached",
+    "round_path",
     "status",
 ]
 
@@ -827,12 +832,118 @@ def _carry(v: _View, goal: Carry, params, tuning):
     off = abs(float(wrap_angle(math.atan2(rel[1], rel[0]) - math.atan2(there[1], there[0]))))
     if off < tuning.bearing_tolerance and abs(err) < tuning.separation_tolerance:
         return GoalStatus.REACHED, STOP
+    way = math.atan2(there[1], there[0])
+    if _round_clear(v, j, s, way, params):
+        # the way round on the circle is clear: the ball keeps its separation all the way
+        return GoalStatus.RUNNING, _round_move(v.pos, v.h, v.balls[j], s, way, params, tuning)
     if math.hypot(*(spot - v.pos)) < 30.0:
         # at the spot: face the target (the ball swings onto the bearing), finish radially
         move = _stand_off(v, j, s + params.ring_distance, err, params, tuning)
         return GoalStatus.RUNNING, move.action
     point = _detour(v, spot, v.others(), params, tuning)  # the target too: go round it
     return GoalStatus.RUNNING, _drive_to(v, point, params, tuning).action
+
+
+# --------------------------------------------------------------------------------------
+# Going round: the held ball kept on its circle
+# --------------------------------------------------------------------------------------
+
+#: a held ball goes round on its circle only when it is this close to the circle already
+_ROUND_START_MM = 30.0
+
+
+def _round_clear(v: _View, j: int, s: float, way: float, params) -> bool:
+    """Whether the held ball can be taken round ball ``j`` on its circle of radius ``s`` to
+    the bearing ``way``: it is on the circle now (within 30 mm); the robot, trailing the ball
+    on the inside (its centre ``sqrt(s^2 - L^2)`` from the target, ``L`` the ring distance),
+    stays clear of the target; and every other ball and wall is far enough from the ball's
+    arc that the robot, never more than ``L`` from the ball, cannot touch it."""
+    L = params.ring_distance
+    rel = v.ring - v.balls[j]
+    if abs(math.hypot(*rel) - s) > _ROUND_START_MM or s * s < (L + 5.0) ** 2 + L * L:
+        return False
+    phi = math.atan2(rel[1], rel[0])
+    arc = float(wrap_angle(way - phi))
+    n = max(2, int(math.ceil(abs(arc) / math.radians(3.0))) + 1)
+    a = phi + np.linspace(0.0, arc, n)
+    points = v.balls[j] + s * np.column_stack([np.cos(a), np.sin(a)])
+    lo = L + params.robot_radius + 2.0
+    if not ((points >= lo) & (points <= (params.room_width - lo,
+                                         params.room_height - lo))).all():
+        return False
+    for k in np.flatnonzero(v.others(j + 1)):
+        if np.hypot(*(points - v.balls[k]).T).min() < 2 * L + 5.0:
+            return False
+    return True
+
+
+def _round_move(pos, h: float, centre, s: float, way: float, params, tuning) -> Action:
+    """Take the ring point (the held ball) round ``centre`` on the circle of radius ``s``
+    toward the bearing ``way``: the point's velocity is chosen (along the circle, slowing to
+    stop at ``way``, plus a radial correction) and the wheels follow from it. A point ahead
+    of the axle can be moved in any direction: speed ``v`` carries it along the heading,
+    turning ``w`` sideways at ``w L``; the robot trails it, its heading turning toward the
+    way the ball goes."""
+    L = params.ring_distance
+    c, si = math.cos(h), math.sin(h)
+    px, py = pos[0] + L * c - centre[0], pos[1] + L * si - centre[1]
+    r = math.hypot(px, py)
+    phi = math.atan2(py, px)
+    along = _speed(float(wrap_angle(way - phi)) * s, params, tuning)
+    out = _speed(s - r, params, tuning)
+    er, et = (math.cos(phi), math.sin(phi)), (-math.sin(phi), math.cos(phi))
+    vx, vy = along * et[0] + out * er[0], along * et[1] + out * er[1]
+    top = min(params.max_speed, tuning.speed_limit)
+    norm = math.hypot(vx, vy)
+    if norm > top:
+        vx, vy = vx * top / norm, vy * top / norm
+    speed, turn = vx * c + vy * si, (-vx * si + vy * c) / L
+    if abs(turn) > params.max_turn_rate:
+        speed, turn = speed * params.max_turn_rate / abs(turn), \
+            math.copysign(params.max_turn_rate, turn)
+    return Action(speed, turn)
+
+
+def round_path(world, goal: Carry, params: WorldParams, tuning: Tuning = DEFAULT_TUNING,
+               dt: float = 0.1, duration: float = 6.0) -> np.ndarray | None:
+    """The robot's poses (N, 3) every ``dt`` s while the controller takes the held ball round
+    on its circle for ``goal`` (a Carry with a bearing), as a unicycle without acceleration
+    limits, until the goal is reached or ``duration`` has passed; None when the controller
+    would not go round on the circle from ``world`` (it drives to the spot instead, or the
+    goal is reached or fails). What a forecast of the way round needs."""
+    if not isinstance(goal, Carry) or goal.bearing is None:
+        raise ValueError(f"round_path needs a Carry with a bearing, got {goal!r}")
+    v = _View(world, params)
+    j = v.index(goal.target_ball)
+    if v.held in (0, goal.target_ball):
+        return None
+    s = _carry_target(v, goal.target_ball, goal.separation, params, tuning)
+    spot = _bearing_spot(v, j, s + params.ring_distance, goal.bearing, params, tuning)
+    if spot is None:
+        return None
+    there = spot - v.balls[j]
+    way = math.atan2(there[1], there[0])
+    if not _round_clear(v, j, s, way, params):
+        return None
+    x, y, h = float(v.pos[0]), float(v.pos[1]), v.h
+    centre = v.balls[j]
+    L = params.ring_distance
+    out = []
+    for _ in range(int(round(duration / dt))):
+        px, py = x + L * math.cos(h) - centre[0], y + L * math.sin(h) - centre[1]
+        off = abs(float(wrap_angle(math.atan2(py, px) - way)))
+        if off < tuning.bearing_tolerance and abs(math.hypot(px, py) - s) \
+                < tuning.separation_tolerance:
+            break
+        a = _round_move((x, y), h, centre, s, way, params, tuning)
+        turn = a.turn
+        if abs(turn) > min(tuning.speed_limit, params.max_speed) / L:   # plan()'s cap
+            turn = math.copysign(min(tuning.speed_limit, params.max_speed) / L, turn)
+        mid = h + 0.5 * turn * dt
+        x, y, h = x + a.speed * math.cos(mid) * dt, y + a.speed * math.sin(mid) * dt, \
+            h + turn * dt
+        out.append((x, y, h))
+    return np.array(out, dtype=np.float64).reshape(-1, 3) if out else None
 
 
 def bearing_spot(world, goal: Carry | Approach, params: WorldParams,
