@@ -380,6 +380,39 @@ def test_going_round_keeps_the_held_ball_on_its_circle(sep, turn):
     assert abs(len(path) * 0.05 - (final.t - s.t)) < 0.5
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_going_round_on_random_layouts_pushes_nothing_and_keeps_the_separation(seed):
+    """Random rooms, a held ball, a turn round another ball at its separation: on every
+    step the physics' invariants hold (nothing overlaps, the ball stays in the ring); where
+    the controller goes round on the circle no other ball is pushed and the separation
+    holds within 5 mm all the way."""
+    rng = np.random.default_rng(100 + seed)
+    s = initial(P, rng, held=1)
+    tuning = Tuning(speed_limit=150.0)
+    tried = 0
+    for target in (2, 3):
+        rel = s.balls[0] - s.balls[target - 1]
+        sep = float(np.hypot(*rel))
+        for turn in (0.5, -0.5, 1.2, -1.2):
+            goal = Carry(target, sep, math.atan2(rel[1], rel[0]) + turn)
+            if bearing_spot(s, goal, P) is None:
+                continue
+            on_circle = round_path(s, goal, P, tuning) is not None
+            seen = []
+
+            def check(w, seen=seen, target=target):
+                assert_valid(w, P)
+                seen.append(_separation(w, 1, target))
+            final, st = execute(s, goal, P, timeout=TIMEOUT, tuning=tuning, on_step=check)
+            assert st is GoalStatus.REACHED
+            if on_circle:   # (driving to the spot, with no path planner, may nudge a ball)
+                assert np.allclose(final.balls[1:], s.balls[1:])
+                assert max(abs(x - sep) for x in seen) < 5.0
+                tried += 1
+    if not tried:
+        pytest.skip("no way round on the circle in this room")
+
+
 def test_going_round_too_close_or_past_a_ball_drives_to_the_spot():
     """Where the robot trailing the ball would touch the target (the ball closer than
     about 1.5 ring distances) or another ball lies by the way, the controller drives to the
