@@ -935,13 +935,11 @@ def round_path(world, goal: Carry, params: WorldParams, tuning: Tuning = DEFAULT
         if off < tuning.bearing_tolerance and abs(math.hypot(px, py) - s) \
                 < tuning.separation_tolerance:
             break
+        # (the ball's speed is capped, so plan()'s cap on turning with a ball never bites)
         a = _round_move((x, y), h, centre, s, way, params, tuning)
-        turn = a.turn
-        if abs(turn) > min(tuning.speed_limit, params.max_speed) / L:   # plan()'s cap
-            turn = math.copysign(min(tuning.speed_limit, params.max_speed) / L, turn)
-        mid = h + 0.5 * turn * dt
+        mid = h + 0.5 * a.turn * dt
         x, y, h = x + a.speed * math.cos(mid) * dt, y + a.speed * math.sin(mid) * dt, \
-            h + turn * dt
+            h + a.turn * dt
         out.append((x, y, h))
     return np.array(out, dtype=np.float64).reshape(-1, 3) if out else None
 
