@@ -561,59 +561,6 @@ def test_an_orbit_keeps_the_separation_from_wrt_and_changes_the_others(held):
     assert b.label.startswith("carry ball 1 round ball 2" if held else "go round ball 2")
 
 
-@pytest.mark.parametrize("sep", [450.0, 700.0])
-def test_a_carry_leaves_the_ball_apart_from_the_other_balls(sep):
-    """Ball 1 carried to ``sep`` from ball 2 where the straight way would leave it next to
-    ball 3: it goes to the nearest point of the circle at least ``apart_mm`` from ball 3,
-    and the controller takes it there (the forecast's end is the physics')."""
-    from bayesteach.models.progress_acts import Kinematics, apart_bearing, carry
-    from bayesteach.world.controller import DEFAULT_TUNING, Carry, execute
-    from bayesteach.world.physics import WorldParams, WorldState
-
-    wp, k = WorldParams(), Kinematics(max_frames=40)     # a forecast of the whole way
-    balls = np.array([[1500.0, 1500.0 - sep], [1500.0, 1800.0], [1540.0, 1880.0 - sep]])
-    robot = np.array([1500.0, 1500.0 - sep - wp.ring_distance, math.pi / 2])  # ball 1 held
-    s = Snapshot(robot, balls, 1)
-    b = carry(s, 0.0, 2, sep, k, params=wp)
-    goal = b.goals[0]
-    assert isinstance(goal, Carry) and goal.bearing is not None
-    assert goal.bearing == pytest.approx(apart_bearing(s, 2, sep, k, wp))
-    end = b.frames[-1][1].balls[0]
-    assert len(b.frames) < k.max_frames                           # the whole way
-    assert abs(np.hypot(*(end - balls[1])) - sep) < 15.0
-    assert np.hypot(*(end - balls[2])) >= k.apart_mm - 15.0
-    # the nearest such point: 5 degrees less round the circle would be too near ball 3
-    u = np.array([math.cos(goal.bearing), math.sin(goal.bearing)])
-    radial = math.atan2(*(balls[0] - balls[1])[::-1])
-    turn = goal.bearing - radial
-    back = radial + (abs(turn) - math.radians(5.0)) * np.sign(turn)
-    near = balls[1] + sep * np.array([math.cos(back), math.sin(back)])
-    assert np.hypot(*(near - balls[2])) < k.apart_mm <= np.hypot(*(balls[1] + sep * u - balls[2]))
-    tuning = dataclasses.replace(DEFAULT_TUNING, speed_limit=b.speed_mm_s)
-    final, status = execute(WorldState(robot=robot, balls=balls, held=1), goal, wp,
-                            tuning=tuning, timeout=60.0)
-    assert status.name == "REACHED"
-    assert abs(np.hypot(*(final.balls[0] - final.balls[1])) - sep) < 20.0
-    assert np.hypot(*(final.balls[0] - final.balls[2])) >= k.apart_mm - 30.0
-    assert np.array_equal(final.balls[2], balls[2])                # ball 3 untouched
-
-
-def test_a_carry_goes_straight_where_the_ball_ends_apart_or_no_room_is_known():
-    from bayesteach.models.progress_acts import Kinematics, apart_bearing, carry
-    from bayesteach.world.controller import Carry
-    from bayesteach.world.physics import WorldParams
-
-    wp, k = WorldParams(), Kinematics()
-    balls = np.array([[1500.0, 600.0], [1500.0, 1800.0], [2600.0, 1000.0]])
-    robot = np.array([1500.0, 600.0 - wp.ring_distance, math.pi / 2])
-    s = Snapshot(robot, balls, 1)
-    assert apart_bearing(s, 2, 450.0, k, wp) is None
-    assert carry(s, 0.0, 2, 450.0, k, params=wp).goals == (Carry(2, 450.0),)
-    crowded = Snapshot(robot, np.array([[1500.0, 600.0], [1500.0, 1800.0], [1540.0, 1290.0]]), 1)
-    assert apart_bearing(crowded, 2, 450.0, k, wp) is not None
-    assert carry(crowded, 0.0, 2, 450.0, k).goals == (Carry(2, 450.0),)    # no room given
-
-
 def test_orbit_turns_are_arcs_of_at_most_a_quarter_turn():
     from bayesteach.models.progress_acts import Kinematics, orbit_turns
 

@@ -67,10 +67,6 @@ class Kinematics:
     #: the decision a press prompts (the loop re-plans at a press, states come every 0.2 s):
     #: when the press reads as the finished task, only orbits are offered (:func:`behaviours`)
     after_press_s: float = 0.6
-    #: [choice] balls kept apart: a carry does not leave the held ball nearer than this to a
-    #: ball other than WRT (centres, mm) where its circle has room elsewhere: two balls left
-    #: side by side are two WRTs no separation tells apart (section 7)
-    apart_mm: float = 300.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,75 +173,20 @@ def capture(snap: Snapshot, t0: float, ball: int, k: Kinematics,
 
 
 def carry(snap: Snapshot, t0: float, wrt: int, sep: float, k: Kinematics,
-          exploit: bool = False, params: WorldParams | None = None) -> Behaviour:
-    """Bring the held ball to ``sep`` from ball ``wrt``: along the line from WRT, or, with the
-    room's ``params`` and another ball within ``k.apart_mm`` of that spot, to the nearest
-    point of the circle clear of it (:func:`apart_bearing`)."""
+          exploit: bool = False) -> Behaviour:
     h = snap.held
     held_xy, w = snap.balls[h - 1], snap.balls[wrt - 1]
     d = held_xy - w
     n = max(float(np.hypot(*d)), 1e-9)
     sep = max(sep, k.min_carry_mm)
-    speed = _place_speed(n, sep, k)
-    label = f"carry ball {h} to {sep:.0f} mm from ball {wrt}"
-    bearing = apart_bearing(snap, wrt, sep, k, params) if params is not None else None
-    if bearing is not None:
-        goal = Carry(wrt, sep, bearing)
-        spot = bearing_spot(snap, goal, params)
-        if spot is not None:
-            poses = _carry_poses(snap, goal, spot, k, params, speed)
-            return _behaviour("carry", (goal,), label, _forecast(snap, t0, poses, h, k), k,
-                              exploit, speed)
     goal_ball = w + d / n * sep
     # robot behind the ball, facing WRT (it backs away when the ball must go farther)
     robot_goal = goal_ball + d / n * k.ring_mm
+    speed = _place_speed(n, sep, k)
     poses = _poses(snap.robot, robot_goal, w, k, speed=speed, held=True)
-    return _behaviour("carry", (Carry(wrt, sep),), label, _forecast(snap, t0, poses, h, k), k,
-                      exploit, speed)
-
-
-def apart_bearing(snap: Snapshot, wrt: int, sep: float, k: Kinematics,
-                  params: WorldParams) -> float | None:
-    """[choice] Where round ball ``wrt`` a carry of the held ball to ``sep`` ends, so that it
-    is left ``k.apart_mm`` or more from every ball but WRT: the bearing (rad) nearest the
-    radial one whose point of the circle is that far and free for the robot; None when the
-    radial spot is clear already, or no point of the circle is (then: radially)."""
-    h, w = snap.held, snap.balls[wrt - 1]
-    others = [snap.balls[i] for i in range(snap.n_balls) if i + 1 not in (h, wrt)]
-    if not others:
-        return None
-    d = snap.balls[h - 1] - w
-    radial = math.atan2(d[1], d[0])
-    off = np.deg2rad(np.arange(0.0, 181.0, 5.0))
-    off = np.r_[0.0, np.ravel(np.c_[off[1:], -off[1:]])]   # 0, +5, -5, +10, -10, ...
-    ang = radial + off
-    pts = w + sep * np.c_[np.cos(ang), np.sin(ang)]
-    gap = np.min([np.hypot(*(pts - o).T) for o in others], axis=0)
-    if gap[0] >= k.apart_mm:
-        return None
-    for i in np.flatnonzero(gap >= k.apart_mm):
-        spot = bearing_spot(snap, Carry(wrt, sep, float(ang[i])), params)
-        if spot is not None:
-            return float(wrap_angle(ang[i]))
-    return None
-
-
-def _carry_poses(snap: Snapshot, goal: Carry, spot: np.ndarray, k: Kinematics,
-                 params: WorldParams, speed: float) -> list[np.ndarray]:
-    """The forecast's poses for a carry with a bearing: round the circle as the controller
-    takes a ball already on it (:func:`round_path`), else as it drives to the robot's
-    ``spot`` (turn toward it, drive, then turn to face WRT: the ball swings onto the bearing)."""
-    path = round_path(snap, goal, params, replace(DEFAULT_TUNING, speed_limit=speed),
-                      dt=k.frame_s / 4, duration=k.frame_s * k.max_frames)
-    if path is None:
-        there = _poses(snap.robot, spot, None, k, speed=speed, held=True)
-        face = _poses(there[-1], spot, snap.balls[goal.target_ball - 1], k, speed=speed,
-                      held=True)
-        return (there + face)[: k.max_frames]
-    poses = list(path[3::4])     # the controller takes the ball round on its circle
-    if len(path) % 4:
-        poses.append(path[-1])   # reached between two frames
-    return poses
+    return _behaviour("carry", (Carry(wrt, sep),),
+                      f"carry ball {h} to {sep:.0f} mm from ball {wrt}",
+                      _forecast(snap, t0, poses, h, k), k, exploit, speed)
 
 
 def orbit(snap: Snapshot, t0: float, wrt: int, sep: float, turn: float, k: Kinematics,
@@ -270,10 +211,15 @@ def orbit(snap: Snapshot, t0: float, wrt: int, sep: float, turn: float, k: Kinem
     # (a candidate that does nothing while its forecast moves would be picked again forever)
     if spot is None or status(snap, goal, params) is not GoalStatus.RUNNING:
         return None
-    if h:
-        poses = _carry_poses(snap, goal, spot, k, params, k.place_speed_mm_s)
+    path = round_path(snap, goal, params, replace(DEFAULT_TUNING, speed_limit=k.place_speed_mm_s),
+                      dt=k.frame_s / 4, duration=k.frame_s * k.max_frames) if h else None
+    if path is not None:
+        # the controller takes the ball round on its circle, the robot trailing it
+        poses = list(path[3::4])
+        if len(path) % 4:
+            poses.append(path[-1])     # reached between two frames
     else:
-        poses = _poses(snap.robot, spot, w, k, speed=k.place_speed_mm_s)
+        poses = _poses(snap.robot, spot, w, k, speed=k.place_speed_mm_s, held=bool(h))
     return _behaviour("orbit", (goal,), f"{what} round ball {wrt} at {sep:.0f} mm",
                       _forecast(snap, t0, poses, h, k), k, False, k.place_speed_mm_s)
 
@@ -369,8 +315,7 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
     elif lt.mov >= 1:
         now = float(np.hypot(*(snap.balls[lt.mov - 1] - snap.balls[lt.wrt - 1])))
         out.append(carry(snap, t0, lt.wrt, median, k,
-                         exploit=abs(now - median) > k.sweep_step_mm / 2,
-                         params=world_params))
+                         exploit=abs(now - median) > k.sweep_step_mm / 2))
     elif held == 0:
         now = float(np.hypot(*(snap.balls[lt.wrt - 1] - snap.robot[:2])))
         out.append(approach(snap, t0, lt.wrt, median, k,
@@ -399,7 +344,7 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
                 out.append(face(snap, t0, j, k))   # with the ball: which one is WRT?
             now = float(np.hypot(*(snap.balls[held - 1] - snap.balls[j - 1])))
             for s in sep_probes(held, j, now):
-                out.append(carry(snap, t0, j, s, k, params=world_params))
+                out.append(carry(snap, t0, j, s, k))
         if lt.mov != 0:             # (for mov = 0 it is the exploit, above)
             out.append(release(snap, t0, k))
     # round WRT at one separation: the same spot can be the target for several pairs;
