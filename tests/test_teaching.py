@@ -216,3 +216,28 @@ def test_the_info_selector_gives_up_a_stalled_goal_and_the_paper_selector_does_n
     assert InfoSelector().stall_s == 3.0
     with pytest.raises(ValueError, match="stall_s"):
         InfoSelector(stall_s=0.0)
+
+
+def test_a_double_tap_does_not_prompt_a_second_decision():
+    """A press within the model's double-tap window is one press (docs/progress-model.md,
+    section 4): the robot goes on with the plan the first press prompted."""
+    from bayesteach.teaching.loop import TeachingLoop
+    from bayesteach.world.physics import WorldParams, initial
+
+    wp = WorldParams()
+    loop = TeachingLoop(initial(wp, np.random.default_rng(1)), wp, np.random.default_rng(2),
+                        model="progress")
+    for _ in range(40):
+        loop.step()
+    loop.press()
+    first = loop.plan
+    for _ in range(4):          # 0.2 s later: a double tap
+        loop.step()
+    loop.press()
+    assert loop.engine.posterior().type_marginal()["repeat"] == pytest.approx(1.0)
+    assert loop.plan is first
+    for _ in range(40):
+        loop.step()
+    loop.press()                # a press of its own: a new decision
+    assert loop.engine.posterior().type_marginal()["repeat"] == 0.0
+    assert loop.plan is not first

@@ -77,3 +77,7 @@ class Acting(Protocol):
 
     def press_log_silence(self, context: Any, behaviour: Any) -> np.ndarray:
         """``(S,)`` log P(no press | hypothesis) if the robot does ``behaviour``."""
+
+    # optional: ``prompts_decision(context) -> bool``, whether the latest signal calls for a
+    # new decision (False for a double tap, one press to the model: the teaching loop then
+    # goes on with its plan); without it every signal does

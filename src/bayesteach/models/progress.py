@@ -269,6 +269,7 @@ class Context:
     recent: Occasions = field(default_factory=Occasions.empty)  # the last delay_max_s
     last_press: float = -math.inf
     m: int = 0
+    latest_counted: bool = True             # the latest press was not a double tap
 
 
 @dataclass(frozen=True, eq=False)
@@ -601,6 +602,7 @@ class Progress:
         raise ValueError("the progress model has no absorbing type")
 
     def accept(self, context: Context, step: PressStep) -> None:
+        context.latest_counted = step.counted
         if step.counted:
             context.last_press = step.t
             # the teacher's new reference: progress from here on is new ground
@@ -795,6 +797,11 @@ class Progress:
         from .progress_acts import behaviours
 
         return behaviours(self, posterior, context, snap, world_params=world_params)
+
+    def prompts_decision(self, context: Context) -> bool:
+        """Whether the latest press calls for a new decision: not a double tap (section 4:
+        one press, so one decision; the robot goes on with what the first press prompted)."""
+        return context.latest_counted
 
     def press_log_silence(self, context: Context, behaviour: Any) -> np.ndarray:
         """``(S,)`` log P(no press | hypothesis) if the robot does ``behaviour``."""

@@ -288,7 +288,9 @@ class TeachingLoop:
         else:
             rep = signal_report(index, self.t, self.engine)
         self.reports.append(rep)
-        self._replan()
+        prompts = getattr(self.model, "prompts_decision", None)
+        if prompts is None or not rep.accepted or prompts(self.engine.context):
+            self._replan()
         return rep
 
     def learned(self) -> LearnedTask:
