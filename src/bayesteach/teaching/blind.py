@@ -1,4 +1,4 @@
-"""Blind teachers: simulated *human* teachers with one "good!" button, written blind to the learner.
+"""Blind teachers: simulated people with one "good!" button, written blind to the learner.
 
 Provenance: written by a helper that read only ``snapshot.py``, ``task.py`` and
 ``geometry.py`` and was told what is known about people who teach (below), never the
@@ -7,9 +7,10 @@ independently of this project that the learner is judged on. They are not regist
 name: run them as any outside teacher is run, by import path, e.g. ``bayesteach evaluate
 --teachers bayesteach.teaching.blind:EagerShaper`` (``EVALUATION-blind.md``). Once used to
 find a failure (docs/progress-model.md, section 3: coming to rest at the target), they are no
-longer blind to the learner; the next probe has to be written anew. Three personas, each a plausible person watching a
-wheeled robot (~330 mm across) in a ~3 m x 3 m room with three balls, who wants it to learn
-"move ball ``mov`` to ``distance_mm`` from ball ``wrt``" (``mov == 0``: the robot's centre).
+longer blind to the learner; the next probe has to be written anew.
+
+Three personas, each a plausible person watching a wheeled robot (~330 mm across) in a
+~3 m x 3 m room with three balls, who wants it to learn "move ball ``mov`` to ``distance_mm`` from ball ``wrt``" (``mov == 0``: the robot's centre).
 
 Interface (all three): ``Cls(task, rng)``; attributes ``name``, ``task``, ``satisfied``,
 ``gave_up``, ``presses`` (times the button landed), ``log`` ((time, reason) per press);
