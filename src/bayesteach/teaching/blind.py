@@ -10,7 +10,8 @@ find a failure (docs/progress-model.md, section 3: coming to rest at the target)
 longer blind to the learner; the next probe has to be written anew.
 
 Three personas, each a plausible person watching a wheeled robot (~330 mm across) in a
-~3 m x 3 m room with three balls, who wants it to learn "move ball ``mov`` to ``distance_mm`` from ball ``wrt``" (``mov == 0``: the robot's centre).
+~3 m x 3 m room with three balls, who wants it to learn "move ball ``mov`` to
+``distance_mm`` from ball ``wrt``" (``mov == 0``: the robot's centre).
 
 Interface (all three): ``Cls(task, rng)``; attributes ``name``, ``task``, ``satisfied``,
 ``gave_up``, ``presses`` (times the button landed), ``log`` ((time, reason) per press);
