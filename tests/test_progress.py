@@ -32,7 +32,7 @@ def small_model(**kw) -> Progress:
     base = dict(n_balls=2, silence=(0.3,), silence_prior=(1.0,), mistakes_per_s=(0.02,),
                 mistakes_prior=(1.0,), style_names=("shaper",),
                 style_weights=((0.6, 0.8, 0.9, 0.95),), style_dwell=(0.95,),
-                style_progress_ref=("best",), style_prior=(1.0,),
+                style_progress_ref=("best",), style_arrival=("passing",), style_prior=(1.0,),
                 delay_median_s=(0.5,), delay_prior=(1.0,))
     base.update(kw)
     return Progress(ProgressParams(**base))
@@ -57,6 +57,8 @@ def test_params_validation_names_the_parameter():
         ProgressParams(style_progress_ref=("best", "best", "latest"))
     with pytest.raises(ValueError, match="style_dwell"):
         ProgressParams(style_dwell=(1.0,))
+    with pytest.raises(ValueError, match="style_arrival"):
+        ProgressParams(style_arrival=("passing",) * 5 + ("stopped",))
 
 
 def test_delay_pdf_integrates_to_the_cdf():
@@ -468,6 +470,82 @@ def test_arrival_is_spread_over_the_way_in():
     assert not _arrivals(model, [600.0, 500.0, 450.0])[:, far].any()
 
 
+def _settles(model: Progress, seps: list[float]) -> np.ndarray:
+    """As :func:`_arrivals`, with the robot's motion read between states as the watch reads
+    it (:meth:`Progress.moving`): the "at rest" arrivals (``SETTLE``) per state."""
+    from bayesteach.models.progress import SETTLE, Features
+
+    def at(s: float) -> Features:
+        return Features.of(Snapshot(np.array([s + 98.0, 0.0, math.pi]),
+                                    np.array([[s, 0.0], [0.0, 0.0], [0.0, 2000.0]]), 1))
+
+    prev = at(seps[0])
+    mem = model.initial_memory(prev)
+    out = []
+    for k, s in enumerate(seps[1:], start=1):
+        f = at(s)
+        mem, occ = model.detect(mem, f, 0.2 * k, 0.2, moving=model.moving(prev, f, 0.2))
+        out.append(occ[:, SETTLE])
+        prev = f
+    return np.array(out)
+
+
+def test_coming_to_rest_at_the_target_is_its_own_arrival():
+    """[choice] A teacher who judges a movement once it ends rewards the target when the
+    robot stops there: one occasion a visit, at the first stop, by the share of thresholds
+    the stop is inside (as the arrival); passing through without stopping raises none."""
+    from bayesteach.models.progress import REST_STYLES
+
+    model = MODELS["progress-rest"].for_balls(3)
+    assert model.params.style_arrival == REST_STYLES["style_arrival"]
+    tm = model.params.target_mm
+    task = int(np.flatnonzero((model.mov_t == 1) & (model.wrt_t == 2)
+                              & (model.sep_t == 500.0))[0])
+    stop = _settles(model, [600.0, 550.0, 520.0, 520.0, 520.0, 510.0, 510.0])[:, task]
+    np.testing.assert_allclose(stop, [0.0, 0.0, (tm - 20) / tm, 0.0, 0.0, 0.0])
+    through = _settles(model, [600.0, 550.0, 510.0, 490.0, 450.0, 400.0])[:, task]
+    assert not through.any()
+    # moving about within the visit for rest_rearm_s (1 s), then stopping: a new movement
+    # that ends at the target (going round WRT at the target does this)
+    wiggle = [600.0, 500.0, 500.0] + [510.0, 500.0] * 3 + [510.0, 510.0]
+    rearm = _settles(model, wiggle)[:, task]
+    np.testing.assert_allclose(rearm, [0.0, 1.0] + [0.0] * 7 + [(tm - 10) / tm])
+    short = _settles(model, [600.0, 500.0, 500.0, 510.0, 510.0])[:, task]
+    np.testing.assert_allclose(short, [0.0, 1.0, 0.0, 0.0])       # 0.2 s of motion: not yet
+    # leaving the visit (past the exit) and coming back to rest: a new occasion
+    again = _settles(model, [600.0, 500.0, 500.0, 600.0, 500.0, 500.0])[:, task]
+    np.testing.assert_allclose(again, [0.0, 1.0, 0.0, 0.0, 1.0])
+    # only the "at rest" styles reward it, with the target's weight; the others the arrival
+    from bayesteach.models.progress import ARRIVE, SETTLE
+
+    rest = np.asarray(model.params.style_arrival) == "at rest"
+    assert rest.any() and (~rest).any()
+    # the default teacher rewards the arrival as the robot gets there: no weight at rest
+    from bayesteach.models.progress import SETTLE as _S
+
+    assert not MODELS["progress"].for_balls(3)._c[..., _S].any()
+    assert (model._c[:, rest, SETTLE] > 0).all() and not model._c[:, rest, ARRIVE].any()
+    assert (model._c[:, ~rest, ARRIVE] > 0).all() and not model._c[:, ~rest, SETTLE].any()
+
+
+def test_the_robot_is_at_rest_when_the_free_balls_keep_their_distance_and_bearing():
+    from bayesteach.models.progress import Features
+
+    model = Progress(ProgressParams())
+    balls = np.array([[500.0, 500.0], [1500.0, 500.0], [1000.0, 1500.0]])
+    a = Features.of(Snapshot(np.array([1000.0, 500.0, 0.0]), balls, 0))
+    still = Features.of(Snapshot(np.array([1002.0, 500.0, 0.0]), balls, 0))      # 10 mm/s
+    drove = Features.of(Snapshot(np.array([1010.0, 500.0, 0.0]), balls, 0))      # 50 mm/s
+    turned = Features.of(Snapshot(np.array([1000.0, 500.0, 0.1]), balls, 0))     # 29 deg/s
+    assert not model.moving(a, still, 0.2)[0]
+    assert model.moving(a, drove, 0.2)[0] and model.moving(a, turned, 0.2)[0]
+    # batched, as the forecasts are: (C, 1)
+    batch = Features.stack([Snapshot(np.array([1002.0, 500.0, 0.0]), balls, 0),
+                            Snapshot(np.array([1010.0, 500.0, 0.0]), balls, 0)])
+    np.testing.assert_array_equal(model.moving(a, batch, np.full((2, 1), 0.2)),
+                                  [[False], [True]])
+
+
 def test_putting_a_ball_down_arrives_nowhere():
     """Mov = 0: releasing a ball where the robot stands is no arrival at the separations it
     happens to be at (it went round a capture/release loop that fed itself); only the
@@ -619,11 +697,13 @@ def _silence_one_at_a_time(model, context, frames, tail_s=2.0, tasks=None):
     recent, mem = context.recent, context.memory
     if tasks is not None:
         recent, mem = Occasions(recent.t, recent.occ[:, tasks]), mem.take(tasks)
-    t_prev = t0
+    t_prev, prev = t0, context.prev
     for t, s in frames:
-        mem, occ = model.detect(mem, Features.of(s), t, t - t_prev, tasks)
+        f = Features.of(s)
+        mem, occ = model.detect(mem, f, t, t - t_prev, tasks,
+                                moving=model.moving(prev, f, t - t_prev))
         recent = recent.plus(Occasions.of(0.5 * (t_prev + t), occ))
-        t_prev = t
+        t_prev, prev = t, f
     mass = model._rates(recent, model.delay_cdf(t_end - recent.t) - model.delay_cdf(t0 - recent.t))
     log_sil = -model._integral(mass, t_end - t0)
     if tasks is None:
@@ -923,4 +1003,5 @@ def test_the_moment_option_is_a_model_by_name_that_replays_exactly(tmp_path):
     for a, b in zip(result.reports, again.signals, strict=True):
         assert a.marginals == b.marginals and a.type == b.type    # bit for bit
     assert again.learned == result.learned
-    assert model.n_habits == MODELS["progress"].for_balls(3).n_habits // 3 * 4
+    default = MODELS["progress"].for_balls(3)
+    assert model.n_habits == default.n_habits // len(default.params.style_names) * 4

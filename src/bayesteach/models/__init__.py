@@ -2,17 +2,18 @@
 
 from ..registry import Registry
 from .base import LearnedTask, describe_task
-from .progress import Progress, ProgressMoment, ProgressParams
+from .progress import Progress, ProgressMoment, ProgressParams, ProgressRest
 from .woodward2009 import Woodward2009, Woodward2009Params
 
 __all__ = [
     "DEFAULT_MODEL", "MODELS", "LearnedTask", "Progress", "ProgressMoment", "ProgressParams",
-    "Woodward2009", "Woodward2009Params", "describe_task",
+    "ProgressRest", "Woodward2009", "Woodward2009Params", "describe_task",
 ]
 
 #: models by name: ``MODELS["progress"].for_balls(3)``
 MODELS: Registry[type] = Registry("model", {"progress": Progress,
                                              "progress-moment": ProgressMoment,
+                                             "progress-rest": ProgressRest,
                                              "woodward2009": Woodward2009})
 
 #: the model every command uses unless told otherwise

@@ -28,8 +28,8 @@ from ..inference.posterior import Posterior
 from ..snapshot import Snapshot
 from .base import LearnedTask, describe_task
 
-__all__ = ["Progress", "ProgressMoment", "ProgressParams", "Occasions", "KINDS", "TYPE_NAMES",
-           "MOMENT_STYLES"]
+__all__ = ["Progress", "ProgressMoment", "ProgressRest", "ProgressParams", "Occasions", "KINDS",
+           "TYPE_NAMES", "MOMENT_STYLES", "REST_STYLES"]
 
 #: what a press can reward (section 3); the press types add mistake and repeat (section 4)
 KINDS = ("facing", "progress", "capture", "target")
@@ -38,11 +38,16 @@ MISTAKE, REPEAT = 0, 5
 #: occasion columns: point events (facing, capture, arrival at the target) and rates
 #: (progress per ``progress_mm`` of progress, dwelling per ``target_repeat_s`` at the target)
 #: and progress on any ground, covered before or not (``RECENT``: the "recent" reference)
-FACING, PROGRESS, CAPTURE, ARRIVE, DWELL, RECENT = range(6)
-N_OCC = 6
-POINT = np.array([False, False, True, True, False, False])
-KIND_OF_OCC = np.array([0, 1, 2, 3, 3, 1])     # occasion column -> index into KINDS
+#: and the robot coming to rest at the target (``SETTLE``: the arrival as a teacher who judges
+#: a movement when it ends sees it)
+FACING, PROGRESS, CAPTURE, ARRIVE, DWELL, RECENT, SETTLE = range(7)
+N_OCC = 7
+POINT = np.array([False, False, True, True, False, False, True])
+KIND_OF_OCC = np.array([0, 1, 2, 3, 3, 1, 3])     # occasion column -> index into KINDS
 PROGRESS_REFS = ("best", "recent")
+#: when a style rewards the arrival at the target: as the robot gets there ("passing"), or
+#: once it has stopped there ("at rest"; section 3)
+ARRIVALS = ("passing", "at rest")
 REACH, PLACE, OTHER = 1, 2, 0          # stages (section 3)
 
 
@@ -80,6 +85,9 @@ class ProgressParams:
     #: press (new ground only), or "recent", the value a moment ago (any improvement, also
     #: making up ground lost since the last press; section 4)
     style_progress_ref: tuple[str, ...] = ("best", "best", "best")
+    #: per style, when the arrival at the target is rewarded (:data:`ARRIVALS`): as the robot
+    #: gets there, or once it has come to rest there (section 3; :data:`REST_STYLES`)
+    style_arrival: tuple[str, ...] = ("passing", "passing", "passing")
     style_prior: tuple[float, ...] = (0.55, 0.25, 0.2)
     delay_median_s: tuple[float, ...] = (0.35, 0.9)
     delay_prior: tuple[float, ...] = (0.65, 0.35)
@@ -99,6 +107,13 @@ class ProgressParams:
     target_mm: float = 40.0
     target_exit_mm: float = 55.0
     target_repeat_s: float = 5.0
+    #: the robot is "at rest" when it drives slower than this and turns slower than
+    #: ``rest_deg_s`` (what a person calls stopped; camera noise is far below it)
+    rest_mm_s: float = 25.0
+    rest_deg_s: float = 10.0
+    #: this long in motion within a visit to the target, and coming to rest there again is a
+    #: new occasion (a movement that ends at the target)
+    rest_rearm_s: float = 1.0
     # section 4: a press this soon after the previous counted one is the same press
     double_tap_s: float = 0.5
     # section 5: confidence
@@ -127,6 +142,10 @@ class ProgressParams:
             raise ValueError("style_weights must have one row per style")
         if len(self.style_dwell) != len(self.style_names):
             raise ValueError("style_dwell must have one entry per style")
+        if len(self.style_arrival) != len(self.style_names) or \
+                not set(self.style_arrival) <= set(ARRIVALS):
+            raise ValueError(f"style_arrival must have one entry per style, each one of "
+                             f"{ARRIVALS}, got {self.style_arrival!r}")
         if len(self.style_progress_ref) != len(self.style_names) or \
                 not set(self.style_progress_ref) <= set(PROGRESS_REFS):
             raise ValueError(f"style_progress_ref must have one entry per style, each one of "
@@ -160,6 +179,7 @@ MOMENT_STYLES: dict[str, tuple] = {
                       (0.6, 0.8, 0.9, 0.3)),
     "style_dwell": (0.95, 0.95, 0.95, 3.0),
     "style_progress_ref": ("best", "best", "best", "recent"),
+    "style_arrival": ("passing",) * 4,
     "style_prior": (0.4, 0.2, 0.2, 0.2),
 }
 
@@ -209,6 +229,8 @@ class Memory:
     a_best: np.ndarray     # its smallest value since the last press or stage change
     at_target: np.ndarray
     q_low: np.ndarray      # the smallest min(q, target_mm) of this visit to the target
+    settle_due: np.ndarray  # this visit began by motion and the robot has not stopped in it
+    motion_s: np.ndarray   # seconds of motion in this visit since the robot last stopped
 
     def copy(self) -> Memory:
         return Memory(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
@@ -346,6 +368,9 @@ class Progress:
         recent = np.asarray(p.style_progress_ref) == "recent"
         w[..., RECENT] = np.where(recent, w[..., PROGRESS], 0.0)
         w[..., PROGRESS] = np.where(recent, 0.0, w[..., PROGRESS])
+        at_rest = np.asarray(p.style_arrival) == "at rest"
+        w[..., SETTLE] = np.where(at_rest, w[..., ARRIVE], 0.0)
+        w[..., ARRIVE] = np.where(at_rest, 0.0, w[..., ARRIVE])
         rate = (1.0 - mu) * w
         self._c = np.where(POINT, -np.log1p(-np.where(POINT, rate, 0.0)), rate)  # (MU, STY, O)
         self._eps = np.asarray(p.mistakes_per_s)                        # (EPS,)
@@ -441,15 +466,40 @@ class Progress:
         at_target = (stage == PLACE) & (q <= t_mm)
         return Memory(stage=stage, q=q, q_best=q.copy(), a=a,
                       a_best=np.full_like(a, self._face_window),
-                      at_target=at_target, q_low=np.where(at_target, q, t_mm))
+                      at_target=at_target, q_low=np.where(at_target, q, t_mm),
+                      settle_due=np.zeros(stage.shape, dtype=bool),
+                      motion_s=np.zeros(stage.shape))
+
+    def moving(self, prev: Features, f: Features, dt: Any) -> np.ndarray:
+        """Whether the robot drove or turned between two states, ``dt`` apart: ``(1,)``, or
+        ``(C, 1)`` for batched features (section 3, "at rest").
+
+        Read off the distances and bearings to the balls it does not hold (a held ball keeps
+        its place in the ring): any that changed faster than ``rest_mm_s`` / ``rest_deg_s``."""
+        p = self.params
+        n = f.sep.shape[-1]
+        j = np.arange(1, n)
+        held_now, held_before = (np.asarray(x.held) for x in (f, prev))
+        held_now = held_now[:, 0] if held_now.ndim == 2 else held_now      # a batch: (C, 1)
+        held_before = held_before[:, 0] if held_before.ndim == 2 else held_before
+        free = (j != held_now[..., None]) & (j != held_before[..., None])
+        dt = np.asarray(dt, dtype=float)
+        d = np.abs(f.sep[..., 0, 1:] - prev.sep[..., 0, 1:])
+        a = np.abs(f.theta[..., 1:] - prev.theta[..., 1:])
+        moved = ((d > p.rest_mm_s * dt) | (a > math.radians(p.rest_deg_s) * dt)) & free
+        return np.atleast_1d(moved.any(axis=-1))[..., None] if moved.ndim > 1 \
+            else np.atleast_1d(moved.any())
 
     def detect(self, mem: Memory, f: Features, t: float, dt: float,
-               tasks: np.ndarray | None = None) -> tuple[Memory, np.ndarray]:
+               tasks: np.ndarray | None = None, moving: Any = True
+               ) -> tuple[Memory, np.ndarray]:
         """Occasions at a state seen at ``t``, ``dt`` after the last: memory, ``(NT, O)``.
 
         With ``tasks``, only for those tasks (``mem`` then holds just them). Batched features
         (:meth:`Features.stack`, ``dt`` then (C, 1)) give a batch of memories and ``(C, NT,
-        O)`` occasions, each row as it would be alone.
+        O)`` occasions, each row as it would be alone. ``moving`` (:meth:`moving`): whether
+        the robot moved since the last state (a robot coming to rest at the target is an
+        occasion of its own).
         """
         p = self.params
         stage, q, err, heading = self._stage_q(f, tasks)
@@ -497,8 +547,22 @@ class Progress:
         occ[..., DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
         at_target = on | (was & (stage == PLACE) & (q <= p.target_exit_mm))
         q_low = np.where(at_target, np.minimum(low, q_in), p.target_mm)
+        # [choice] coming to rest at the target: the arrival as a teacher who judges a
+        # movement once it ends sees it (the first time the robot stops in a visit, by the
+        # same share of thresholds as the arrival: a stop at q is "there" for those above q;
+        # like the arrival, only a visit begun by motion: a capture at the target does not
+        # earn it; and again after rest_rearm_s of motion within the visit, a new movement
+        # that ends there, such as going round WRT at the target)
+        mv = np.asarray(moving, dtype=bool)
+        motion_s = np.where(was, mem.motion_s, 0.0) + np.where(mv, dt, 0.0)
+        due = (mem.settle_due & was) | (on & ~was & ~changed) \
+            | (was & (motion_s >= p.rest_rearm_s))
+        settle = due & on & ~mv
+        occ[..., SETTLE] = np.where(settle, (p.target_mm - q_in) / p.target_mm, 0.0)
         return Memory(stage=stage, q=q, q_best=q_best, a=a, a_best=a_best,
-                      at_target=at_target, q_low=q_low), occ
+                      at_target=at_target, q_low=q_low,
+                      settle_due=due & ~settle & at_target,
+                      motion_s=np.where(settle | ~at_target, 0.0, motion_s)), occ
 
     # ---- context --------------------------------------------------------------------------
     def start(self, observation: Any) -> Context:
@@ -544,7 +608,8 @@ class Progress:
             if t < context.t:
                 raise ValueError(f"watched states must come in time order: {t} < {context.t}")
             t0 = context.t
-            mem, occ = self.detect(context.memory, f, t, t - t0)
+            mem, occ = self.detect(context.memory, f, t, t - t0,
+                                   moving=self.moving(context.prev, f, t - t0))
         # [choice] what is seen at this state happened somewhere since the last one: on
         # average half-way, which is when the teacher's reaction delay starts
         t_occ = t if context.t is None else 0.5 * (context.t + t)
@@ -749,13 +814,17 @@ class Progress:
             occ = np.zeros((n, steps, n_tasks, N_OCC))
             t_mid = np.full((n, steps), t0)
             t_prev = np.full(n, t0)
+            prev = context.prev
             for i, k in enumerate(going):
                 at = start[:k] + i
                 t_i = times[at]
+                f_i = Features(feats.sep[at], feats.theta[at], feats.held[at])
+                dt_i = (t_i - t_prev[:k])[:, None]
+                if i:
+                    prev = Features(feats.sep[at - 1], feats.theta[at - 1], feats.held[at - 1])
                 mem, occ[:k, i] = self.detect(
-                    mem.head(k) if i else mem,
-                    Features(feats.sep[at], feats.theta[at], feats.held[at]),
-                    float(t_i.max()), (t_i - t_prev[:k])[:, None], tasks)
+                    mem.head(k) if i else mem, f_i, float(t_i.max()), dt_i, tasks,
+                    moving=self.moving(prev, f_i, dt_i))
                 t_mid[:k, i] = 0.5 * (t_prev[:k] + t_i)
                 t_prev[:k] = t_i
             # what the frames raise, each step by its delay mass: (C, D, steps) @ (C, steps,
@@ -831,6 +900,43 @@ class Progress:
             raise ValueError(
                 f"the model has {self.n_balls} balls but the snapshot has {snap.n_balls}")
         return snap
+
+
+#: docs/progress-model.md section 3, "target, at rest": each of the three styles also as a
+#: teacher who rewards the target once the robot has stopped there, not as it passes (6
+#: styles, prior half and half), for ``ProgressParams(**REST_STYLES)`` or the model
+#: ``progress-rest``. Not the default: measured, it helps the blind teachers (teaching/blind.py:
+#: 37 -> 50 of 150) and costs the teachers who reward the arrival (369 -> 333 of 400, section 7)
+REST_STYLES: dict[str, tuple] = {
+    "style_names": ("shaper", "steps", "goal", "shaper, at rest", "steps, at rest",
+                    "goal, at rest"),
+    "style_weights": ((0.6, 0.8, 0.9, 0.95), (0.0, 0.0, 0.9, 0.95), (0.0, 0.0, 0.0, 0.95)) * 2,
+    "style_dwell": (0.95,) * 6,
+    "style_progress_ref": ("best",) * 6,
+    "style_arrival": ("passing",) * 3 + ("at rest",) * 3,
+    "style_prior": (0.275, 0.125, 0.1, 0.275, 0.125, 0.1),
+}
+
+
+class ProgressRest(Progress):
+    """The ``progress-rest`` model: ``progress`` whose teacher may reward the target once the
+    robot has come to rest there instead of as it gets there (:data:`REST_STYLES`;
+    docs/progress-model.md, section 3). Not the default (measured, section 7).
+
+    Parameters
+    ----------
+    params : ProgressParams, optional
+        Defaults to ``ProgressParams(**REST_STYLES)``.
+    """
+
+    name = "progress-rest"
+
+    def __init__(self, params: ProgressParams | None = None) -> None:
+        super().__init__(params if params is not None else ProgressParams(**REST_STYLES))
+
+    @classmethod
+    def for_balls(cls, n_balls: int) -> ProgressRest:
+        return cls(ProgressParams(n_balls=n_balls, **REST_STYLES))
 
 
 class ProgressMoment(Progress):

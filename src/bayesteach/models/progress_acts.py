@@ -67,6 +67,10 @@ class Kinematics:
     #: the decision a press prompts (the loop re-plans at a press, states come every 0.2 s):
     #: when the press reads as the finished task, only orbits are offered (:func:`behaviours`)
     after_press_s: float = 0.6
+    #: end a forecast that stops short of ``max_frames`` with one more frame at rest (the
+    #: robot holds still for a late press): for a model whose teacher may reward the target
+    #: once the robot has stopped there (``style_arrival``, :data:`~.progress.REST_STYLES`)
+    rest_frame: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,10 +139,16 @@ def _forecast(snap: Snapshot, t0: float, poses: list[np.ndarray], held: int,
 def _behaviour(kind: str, goals: tuple[Goal, ...], label: str, frames: list, k: Kinematics,
                exploit: bool = False, speed: float | None = None) -> Behaviour:
     # a forecast cut at max_frames: re-plan when it ends, the rest was not scored
-    horizon = len(frames) * k.frame_s if len(frames) >= k.max_frames else None
-    return Behaviour(goals=goals, label=label, frames=frames,
-                     duration_s=len(frames) * k.frame_s + 1.5, exploit=exploit,
-                     horizon_s=horizon, speed_mm_s=speed, kind=kind)
+    cut = len(frames) >= k.max_frames
+    horizon = len(frames) * k.frame_s if cut else None
+    duration = len(frames) * k.frame_s + 1.5
+    if frames and not cut and k.rest_frame:
+        # its goals done, the robot holds still for a late press (Behaviour.wait_s): the
+        # forecast shows it at rest there (a teacher may reward the place once it stops)
+        t_end, last = frames[-1]
+        frames = [*frames, (t_end + k.frame_s, last)]
+    return Behaviour(goals=goals, label=label, frames=frames, duration_s=duration,
+                     exploit=exploit, horizon_s=horizon, speed_mm_s=speed, kind=kind)
 
 
 def _place_speed(now: float, target: float, k: Kinematics) -> float:
@@ -276,6 +286,8 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
     k = k if k is not None else Kinematics()
     if world_params is not None:
         k = replace(k, ring_mm=world_params.ring_distance)
+    if "at rest" in getattr(getattr(model, "params", None), "style_arrival", ()):
+        k = replace(k, rest_frame=True)
     t0 = context.t if context.t is not None else 0.0
     lt = model.learned_task(posterior, context)
     # forecast only tasks that still matter, and probe only balls and pairs that do
