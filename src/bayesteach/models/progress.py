@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.special import ndtr
@@ -918,7 +918,20 @@ REST_STYLES: dict[str, tuple] = {
 }
 
 
-class ProgressRest(Progress):
+class _StyleOption(Progress):
+    """``progress`` with other teacher styles by default (the ``styles`` of a subclass)."""
+
+    styles: ClassVar[dict[str, tuple]] = {}
+
+    def __init__(self, params: ProgressParams | None = None) -> None:
+        super().__init__(params if params is not None else ProgressParams(**self.styles))
+
+    @classmethod
+    def for_balls(cls, n_balls: int) -> Progress:
+        return cls(ProgressParams(n_balls=n_balls, **cls.styles))
+
+
+class ProgressRest(_StyleOption):
     """The ``progress-rest`` model: ``progress`` whose teacher may reward the target once the
     robot has come to rest there instead of as it gets there (:data:`REST_STYLES`;
     docs/progress-model.md, section 3). Not the default (measured, section 7).
@@ -930,16 +943,10 @@ class ProgressRest(Progress):
     """
 
     name = "progress-rest"
-
-    def __init__(self, params: ProgressParams | None = None) -> None:
-        super().__init__(params if params is not None else ProgressParams(**REST_STYLES))
-
-    @classmethod
-    def for_balls(cls, n_balls: int) -> ProgressRest:
-        return cls(ProgressParams(n_balls=n_balls, **REST_STYLES))
+    styles = REST_STYLES
 
 
-class ProgressMoment(Progress):
+class ProgressMoment(_StyleOption):
     """The ``progress-moment`` model: ``progress`` with a fourth style, a shaper who judges
     the moment (:data:`MOMENT_STYLES`; docs/progress-model.md, section 4): for teachers who
     reward any improvement on what they saw a moment ago and say "good, good!" on and on at
@@ -953,10 +960,4 @@ class ProgressMoment(Progress):
     """
 
     name = "progress-moment"
-
-    def __init__(self, params: ProgressParams | None = None) -> None:
-        super().__init__(params if params is not None else ProgressParams(**MOMENT_STYLES))
-
-    @classmethod
-    def for_balls(cls, n_balls: int) -> ProgressMoment:
-        return cls(ProgressParams(n_balls=n_balls, **MOMENT_STYLES))
+    styles = MOMENT_STYLES
