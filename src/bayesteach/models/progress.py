@@ -369,6 +369,8 @@ class Progress:
         w[..., RECENT] = np.where(recent, w[..., PROGRESS], 0.0)
         w[..., PROGRESS] = np.where(recent, 0.0, w[..., PROGRESS])
         at_rest = np.asarray(p.style_arrival) == "at rest"
+        #: whether any style rewards the target at rest (else the robot's motion is not read)
+        self._judges_rest = bool(at_rest.any())
         w[..., SETTLE] = np.where(at_rest, w[..., ARRIVE], 0.0)
         w[..., ARRIVE] = np.where(at_rest, 0.0, w[..., ARRIVE])
         rate = (1.0 - mu) * w
@@ -609,7 +611,8 @@ class Progress:
                 raise ValueError(f"watched states must come in time order: {t} < {context.t}")
             t0 = context.t
             mem, occ = self.detect(context.memory, f, t, t - t0,
-                                   moving=self.moving(context.prev, f, t - t0))
+                                   moving=self.moving(context.prev, f, t - t0)
+                                   if self._judges_rest else True)
         # [choice] what is seen at this state happened somewhere since the last one: on
         # average half-way, which is when the teacher's reaction delay starts
         t_occ = t if context.t is None else 0.5 * (context.t + t)
@@ -820,11 +823,11 @@ class Progress:
                 t_i = times[at]
                 f_i = Features(feats.sep[at], feats.theta[at], feats.held[at])
                 dt_i = (t_i - t_prev[:k])[:, None]
-                if i:
+                if i and self._judges_rest:
                     prev = Features(feats.sep[at - 1], feats.theta[at - 1], feats.held[at - 1])
                 mem, occ[:k, i] = self.detect(
                     mem.head(k) if i else mem, f_i, float(t_i.max()), dt_i, tasks,
-                    moving=self.moving(prev, f_i, dt_i))
+                    moving=self.moving(prev, f_i, dt_i) if self._judges_rest else True)
                 t_mid[:k, i] = 0.5 * (t_prev[:k] + t_i)
                 t_prev[:k] = t_i
             # what the frames raise, each step by its delay mass: (C, D, steps) @ (C, steps,
