@@ -401,10 +401,14 @@ def test_the_banner_does_not_flicker_when_the_robot_is_just_sure(browser, server
         count = page.get_by_test_id("signal-count")
         for i in (1, 2):
             page.wait_for_timeout(300)
+            t_press = float(page.get_by_test_id("time").text_content())
             page.keyboard.press("Space")
             expect(count).to_have_text(str(i))
         expect(banner).to_have_attribute("data-confident", "true")
-        t_sure = float(page.get_by_test_id("time").text_content())
+        # the last confident frame: after the press (its reply may come a few frames later,
+        # while the model updates and the robot decides)
+        t_sure = float(banner.get_attribute("data-sure-at"))
+        assert t_sure >= t_press
         page.keyboard.press("Space")           # reward 3: not confident any more
         expect(count).to_have_text("3")
         t3 = float(page.get_by_test_id("time").text_content())
@@ -413,6 +417,35 @@ def test_the_banner_does_not_flicker_when_the_robot_is_just_sure(browser, server
         expect(banner).to_have_attribute("data-confident", "false", timeout=10_000)
         assert float(page.get_by_test_id("time").text_content()) - t_sure >= 1.9
         expect(banner).to_contain_text("Not sure yet")
+    finally:
+        page.close()
+
+
+def test_the_room_shows_the_guess_the_banner_asks_to_confirm(browser, server):
+    # the trial of 2026-12-21: "I think you want: move ball 1 to 331 mm from ball 2. Press to
+    # confirm" while the room showed no circle; a teacher could not see what 331 mm meant
+    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    try:
+        force_confident_from(page, 2)
+        page.goto(f"{server.base_url}/?seed=5&layout=paper&speed=2")
+        expect(page.get_by_test_id("mode")).to_have_text("teaching")
+        room, banner = page.locator("#room"), page.get_by_test_id("confident")
+        count = page.get_by_test_id("signal-count")
+        page.wait_for_timeout(300)
+        page.keyboard.press("Space")
+        expect(count).to_have_text("1")
+        expect(banner).to_have_attribute("data-confident", "false")
+        expect(room).to_have_attribute("data-guess", "")
+        page.wait_for_timeout(300)
+        page.keyboard.press("Space")
+        expect(count).to_have_text("2")
+        expect(banner).to_have_attribute("data-confident", "true")
+        words = banner.text_content()
+        wrt = re.search(r"from ball (\d)", words).group(1)
+        d = re.search(r"to (\d+) mm", words).group(1)
+        guess = room.get_attribute("data-guess")
+        g_wrt, g_d = guess.split(":")
+        assert g_wrt == wrt and abs(int(g_d) - int(d)) <= 1, (guess, words)
     finally:
         page.close()
 

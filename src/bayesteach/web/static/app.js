@@ -32,6 +32,7 @@
   let pickedModel = null;  // the model picker's value: the model of the next room
   let panelKey = "";       // which panels are built (names and kinds)
   let bannerHeld = null;   // the last confident frame's guess {mov, wrt, d, guess} and time t
+  let guessShown = null;   // the guess the banner shows {wrt, d}, drawn in the room (else null)
   const BANNER_HOLD_S = 2.0;
   let labelsShown = null;  // the reward labels last written to the room canvas's data-reward-labels
 
@@ -683,11 +684,22 @@
     const ex = v.execution && !v.execution.still ? v.execution : null;
     const now = ex && ex.current ? ex.current : v.now;
 
-    // the target: a dashed circle of radius d around WRT (the learned task while executing,
-    // the simulated teacher's task while it teaches)
-    const target = ex && v.learned && v.learned.distance_mm ? { wrt: v.learned.wrt, d: v.learned.distance_mm, solid: true }
-      : (v.task && v.mode === "watch" ? { wrt: v.task.wrt, d: v.task.distance_mm, solid: false } : null);
-    if (target) {
+    // the target: a dashed circle of radius d around WRT: the learned task while executing,
+    // the guess the banner asks the teacher to confirm (so that they can see what "331 mm from
+    // ball 2" means before pressing: the trial of docs/trial, 2026-12-21), and the simulated
+    // teacher's task while it teaches (faint)
+    const targets = [];
+    if (ex && v.learned && v.learned.distance_mm) {
+      targets.push({ wrt: v.learned.wrt, d: v.learned.distance_mm, solid: true });
+    } else if (guessShown && v === live) {
+      targets.push({ ...guessShown, solid: true });
+    }
+    if (!ex && v.task && v.mode === "watch") {
+      targets.push({ wrt: v.task.wrt, d: v.task.distance_mm, solid: false });
+    }
+    canvas.dataset.guess = !ex && guessShown && v === live
+      ? `${guessShown.wrt}:${guessShown.d.toFixed(0)}` : "";
+    for (const target of targets) {
       const c = now.balls[target.wrt - 1];
       ctx.save();
       ctx.setLineDash([6 * dpr, 5 * dpr]);
@@ -1208,7 +1220,11 @@
     const sure = sureNow || (!!bannerHeld && same(bannerHeld) && !v.final
                              && t >= bannerHeld.t && t - bannerHeld.t < BANNER_HOLD_S);
     if (!sure) bannerHeld = null;
+    const held = sure ? (sureNow ? { wrt: lt.wrt, d: lt.distance_mm } : bannerHeld) : null;
+    guessShown = held && held.d ? { wrt: held.wrt, d: held.d } : null;
     conf.dataset.confident = sure ? "true" : "false";
+    // the session time of the last confident frame, from which the banner is held
+    conf.dataset.sureAt = sure && bannerHeld ? bannerHeld.t.toFixed(2) : "";
     const confirm = v.kind === "live" && v.mode === "teach" ? "Press to confirm." : "Press to confirm (the teacher would).";
     const shown = sure ? { title: sureNow ? guess : bannerHeld.guess, note: confirm }
       : bannerStatus(v);
