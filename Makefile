@@ -34,29 +34,30 @@ bench: $(STAMP)
 	$(BIN)/python -m pytest bench --benchmark-enable --benchmark-json=out/bench-micro.json -q
 
 # about 2.5 hours on 2 cores: the target teachers with every learner (EVALUATION.md), then
-# the other human-like teachers and SABL's trainer grid with progress and counting, then
-# progress against teachers whose own numbers differ from the defaults
+# the other human-like teachers and SABL's trainer grid with the default model and counting,
+# then the default model against teachers whose own numbers differ from the defaults
 # (EVALUATION-robustness.md: how close is "close enough", how often they reward progress,
-# their reaction delay, when they stop), then three teachers written blind to the model
-# (EVALUATION-blind.md)
+# their reaction delay, when they stop), then six teachers written blind to the model, by
+# two helpers that never saw it, each set once (EVALUATION-blind.md)
 EVAL_TARGETS := shaping,sabl,sabl:mu=0.3,epsilon=0.2,final-only
 EVAL_PEOPLE  := double-tap,stray,late,raising-bar,captures-final,glance
-# written blind to the model (teaching/blind.py), run by import path as any outside teacher
-EVAL_BLIND   := bayesteach.teaching.blind:EagerShaper,bayesteach.teaching.blind:StrictSparse,bayesteach.teaching.blind:ChunkJudge
+# written blind to the model (teaching/blind.py, blind2.py), run by import path as any outside
+# teacher
+EVAL_BLIND   := bayesteach.teaching.blind:EagerShaper,bayesteach.teaching.blind:StrictSparse,bayesteach.teaching.blind:ChunkJudge,bayesteach.teaching.blind2:GlancingParent,bayesteach.teaching.blind2:MethodicalEngineer,bayesteach.teaching.blind2:EagerKid
 EVAL_ROBUST  := shaping,shaping:tolerance_mm=15,shaping:tolerance_mm=45,shaping:tolerance_mm=50,shaping:tolerance_mm=60,shaping:progress_mm=80,shaping:progress_mm=300,shaping:delay_median_s=0.9,shaping:finals_to_stop=1,shaping:finals_to_stop=4,final-only,final-only:tolerance_mm=50,final-only:tolerance_mm=60,final-only:finals_to_stop=4
 evaluate: $(STAMP)
 	mkdir -p out
 	$(BIN)/bayesteach evaluate --algorithms bayes,counting,append,qlearning,tamer \
-	  --models progress,woodward2009 --teachers $(EVAL_TARGETS) --episodes 200 --seed 2026 \
+	  --models progress-rest,progress,woodward2009 --teachers $(EVAL_TARGETS) --episodes 200 --seed 2026 \
 	  --max-teaching-s 600 --workers 2 --json out/eval.json --report EVALUATION.md
-	$(BIN)/bayesteach evaluate --algorithms bayes,counting --models progress \
+	$(BIN)/bayesteach evaluate --algorithms bayes,counting \
 	  --teachers $(EVAL_PEOPLE) --sabl-grid --episodes 20 --seed 2026 --max-teaching-s 600 \
 	  --workers 2 --json out/eval_people.json --report EVALUATION-people.md
-	$(BIN)/bayesteach evaluate --algorithms bayes:progress --teachers $(EVAL_ROBUST) \
+	$(BIN)/bayesteach evaluate --algorithms bayes --teachers $(EVAL_ROBUST) \
 	  --episodes 50 --seed 2026 --max-teaching-s 600 --workers 2 \
 	  --json out/eval_robustness.json --report EVALUATION-robustness.md
-	$(BIN)/bayesteach evaluate --algorithms bayes:progress,counting --teachers $(EVAL_BLIND) \
-	  --episodes 50 --seed 2026 --max-teaching-s 600 --workers 2 \
+	$(BIN)/bayesteach evaluate --algorithms bayes,counting --models progress-rest,progress \
+	  --teachers $(EVAL_BLIND) --episodes 50 --seed 2026 --max-teaching-s 600 --workers 2 \
 	  --json out/eval_blind.json --report EVALUATION-blind.md
 
 tune: $(STAMP)

@@ -9,6 +9,7 @@ import pytest
 from matplotlib.image import imread
 
 from bayesteach.cli import DEMO_MODELS, main
+from bayesteach.models import DEFAULT_MODEL
 from bayesteach.session import read_session
 from bayesteach.teaching import loop as loop_module
 
@@ -30,7 +31,7 @@ def _png(path) -> None:
 def test_demo_teaches_both_models_side_by_side(tmp_path, short_sessions, capsys):
     out = tmp_path / "out"
     assert main(["demo", "--quiet", "--no-store", "--out", str(out)]) == 0
-    assert DEMO_MODELS == ("woodward2009", "progress")
+    assert DEMO_MODELS == ("woodward2009", DEFAULT_MODEL)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["models"] == list(DEMO_MODELS)
     assert summary["truth"] == {"mov": 1, "wrt": 2, "distance_mm": 305.0}
@@ -49,14 +50,14 @@ def test_demo_teaches_both_models_side_by_side(tmp_path, short_sessions, capsys)
         assert run["teaching_time_s"] <= SHORT_S + 1.0
         assert read_session(d / "execution.jsonl").states
         want = {"trajectory", "distances", "convergence", "types", "execution"}
-        if model == "progress":
+        if model != "woodward2009":
             want.add("separation")
         assert set(run["figures"]) == want
         for name in want:
             _png(d / f"{name}.png")
         lt = run["learned"]
         assert run["correct_pair"] == ((lt["mov"], lt["wrt"]) == (1, 2))
-    assert selectors == {"woodward2009": "sample", "progress": "info"}
+    assert selectors == {"woodward2009": "sample", DEFAULT_MODEL: "info"}
     # the same room and teacher for both: the same start layout
     starts = [read_session(out / m / "session.jsonl").start for m in DEMO_MODELS]
     assert (starts[0].robot == starts[1].robot).all()
@@ -94,7 +95,7 @@ def test_demo_help_names_both_models(capsys):
     with pytest.raises(SystemExit):
         main(["demo", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "default: both woodward2009 and progress" in text
+    assert f"default: both woodward2009 and {DEFAULT_MODEL}" in text
     assert "--quiet" in text and "--seed" in text and "--teacher" in text
 
 
@@ -113,7 +114,7 @@ def test_live_table_shows_the_models_task_variables(model):
                       model=model, on_signal=live.update,
                       params=loop_module.LoopParams(max_teaching_s=150.0))
     cols = live.columns()
-    if model == "progress":
+    if model != "woodward2009":
         assert cols[2:5] == ["P(Mov=0..3)", "P(WRT=1..3)", "separation (mode, P)"]
         assert cols[5] == "H(Mov,WRT,sep)"
     else:

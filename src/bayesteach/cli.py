@@ -263,7 +263,7 @@ def _print_summary(result: Any, out: Any) -> None:
 
 
 #: the models the demo teaches side by side: the paper's, then the project's default
-DEMO_MODELS = ("woodward2009", "progress")
+DEMO_MODELS = ("woodward2009", "progress-rest")
 
 
 def _demo_run(args: argparse.Namespace, model: str, out: Any, world: Any) -> dict[str, Any]:

@@ -99,13 +99,13 @@ def _twenty_tabs(server):
     assert len(wait_for(ended)) >= N_CLIENTS
 
 
-def test_tabs_keep_their_frame_rate_with_the_progress_model(tmp_path):
-    """A press costs 20-60 ms with progress and its info selector: it runs off the event
-    loop, so the other tabs' frames keep coming."""
-    with server_process(tmp_path / "sessions.db", "--model", "progress") as (srv, _):
+def test_tabs_keep_their_frame_rate_with_the_default_model(tmp_path):
+    """A press costs tens of milliseconds with the default model (progress-rest) and its info
+    selector: it runs off the event loop, so the other tabs' frames keep coming."""
+    with server_process(tmp_path / "sessions.db") as (srv, _):
         results = run_async(_many(srv.ws_url, N_PROGRESS))
     rates = sorted(r["fps"] for r in results)
-    log.warning("progress: frames/s per client with %d clients over %.0f s: min %.1f, "
+    log.warning("default model: frames/s per client with %d clients over %.0f s: min %.1f, "
                 "median %.1f", N_PROGRESS, MEASURE_S, rates[0], rates[len(rates) // 2])
     assert rates[0] >= MIN_FPS_PROGRESS, results
     for r in results:

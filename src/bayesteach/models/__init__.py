@@ -16,5 +16,7 @@ MODELS: Registry[type] = Registry("model", {"progress": Progress,
                                              "progress-rest": ProgressRest,
                                              "woodward2009": Woodward2009})
 
-#: the model every command uses unless told otherwise
-DEFAULT_MODEL = "progress"
+#: the model every command uses unless told otherwise: ``progress`` whose teacher may reward
+#: the target as the robot gets there or once it has come to rest there (docs/progress-model.md,
+#: section 7: chosen on the teachers written blind to the model)
+DEFAULT_MODEL = "progress-rest"

@@ -908,8 +908,9 @@ class Progress:
 #: docs/progress-model.md section 3, "target, at rest": each of the three styles also as a
 #: teacher who rewards the target once the robot has stopped there, not as it passes (6
 #: styles, prior half and half), for ``ProgressParams(**REST_STYLES)`` or the model
-#: ``progress-rest``. Not the default: measured, it helps the blind teachers (teaching/blind.py:
-#: 37 -> 50 of 150) and costs the teachers who reward the arrival (369 -> 333 of 400, section 7)
+#: ``progress-rest``, the default model (``models.DEFAULT_MODEL``): measured, it helps the six
+#: teachers written blind to the model (teaching/blind.py, blind2.py: 98 -> 131 of 300) and
+#: costs the project's own teachers, who reward the arrival (369 -> 333 of 400, section 7)
 REST_STYLES: dict[str, tuple] = {
     "style_names": ("shaper", "steps", "goal", "shaper, at rest", "steps, at rest",
                     "goal, at rest"),
@@ -935,9 +936,9 @@ class _StyleOption(Progress):
 
 
 class ProgressRest(_StyleOption):
-    """The ``progress-rest`` model: ``progress`` whose teacher may reward the target once the
-    robot has come to rest there instead of as it gets there (:data:`REST_STYLES`;
-    docs/progress-model.md, section 3). Not the default (measured, section 7).
+    """The ``progress-rest`` model, the default: ``progress`` whose teacher may reward the
+    target once the robot has come to rest there instead of as it gets there
+    (:data:`REST_STYLES`; docs/progress-model.md, sections 3 and 7).
 
     Parameters
     ----------
