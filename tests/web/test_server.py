@@ -23,8 +23,9 @@ N_CLIENTS = 20
 MEASURE_S = 4.0
 MIN_FPS = 15.0
 N_PROGRESS = 4
-#: with progress, each of these tabs pressing once a second costs ~0.08 s of CPU per tab-second
-#: (a press 20-60 ms: inference, the info selector's re-plan); measured 11-13 frames/s with 5
+#: with the default model (progress-rest), each of these tabs pressing once a second costs a press
+#: of tens of ms (inference, the info selector's re-plan); measured on an idle 2-core machine
+#: with 4 tabs: min 12-13 frames/s (progress: 20), and 4 with both cores busy elsewhere
 MIN_FPS_PROGRESS = 10.0
 
 
