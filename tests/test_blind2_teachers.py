@@ -9,13 +9,13 @@ right distance. Useless robots spin in place or stand still far away.
 from __future__ import annotations
 
 import math
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 import pytest
 
 from bayesteach.snapshot import Snapshot
 from bayesteach.task import Task
+from bayesteach.teaching import Teacher
 from bayesteach.teaching.blind2 import BLIND2_TEACHERS
 
 DT = 0.05
@@ -28,23 +28,6 @@ TASKS = [
     Task(mov=2, wrt=3, distance_mm=800.0),
     Task(mov=0, wrt=2, distance_mm=500.0),
 ]
-
-
-@runtime_checkable
-class TeacherLike(Protocol):
-    name: str
-
-    @property
-    def task(self) -> Task: ...
-    @property
-    def satisfied(self) -> bool: ...
-    @property
-    def gave_up(self) -> bool: ...
-    @property
-    def presses(self) -> list[float]: ...
-    @property
-    def log(self) -> list[tuple[float, str]]: ...
-    def observe(self, t: float, snap: Snapshot) -> bool: ...
 
 
 def _wrap(a: float) -> float:
@@ -144,7 +127,7 @@ def run(cls, task: Task, robot_cls, seed: int, t_max: float):
 def test_interface(cls):
     task = TASKS[0]
     teacher = cls(task, np.random.default_rng(0))
-    assert isinstance(teacher, TeacherLike)
+    assert isinstance(teacher, Teacher)
     assert isinstance(teacher.name, str) and teacher.name
     assert teacher.task == task
     assert not teacher.satisfied and not teacher.gave_up
