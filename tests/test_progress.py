@@ -624,18 +624,19 @@ def test_an_orbit_keeps_the_separation_from_wrt_and_changes_the_others(held):
     moved = end.balls[0] if held else end.robot[:2]
     assert abs(np.hypot(*(moved - balls[1])) - sep) < 40.0          # still sep from WRT
     assert abs(np.hypot(*(moved - balls[2])) - np.hypot(*(here - balls[2]))) > 200.0
-    if held:
-        # the ball goes round on its circle, the robot trailing it: every forecast frame
-        # keeps the separation, and the forecast ends where the controller takes the robot
-        from bayesteach.world.controller import DEFAULT_TUNING, execute
-        from bayesteach.world.physics import WorldState
-        assert all(abs(np.hypot(*(f.balls[0] - balls[1])) - sep) < 5.0 for _, f in b.frames)
-        tuning = dataclasses.replace(DEFAULT_TUNING, speed_limit=b.speed_mm_s)
-        final, _ = execute(WorldState(robot=robot, balls=balls, held=1), goal, wp,
-                           tuning=tuning, timeout=b.frames[-1][0])
-        assert np.hypot(*(end.robot[:2] - final.robot[:2])) < 15.0
-    else:
-        assert np.hypot(*(end.robot[:2] - spot)) < 1.0             # where the controller goes
+    # it goes round on its circle (the ball, the robot trailing it; or the robot itself):
+    # every forecast frame keeps the separation, and the forecast ends where the controller
+    # takes the robot
+    from bayesteach.world.controller import DEFAULT_TUNING, execute
+    from bayesteach.world.physics import WorldState
+    assert all(abs(np.hypot(*((f.balls[0] if held else f.robot[:2]) - balls[1])) - sep)
+               < (5.0 if held else 10.0) for _, f in b.frames)
+    tuning = dataclasses.replace(DEFAULT_TUNING, speed_limit=b.speed_mm_s)
+    final, _ = execute(WorldState(robot=robot, balls=balls, held=held), goal, wp,
+                       tuning=tuning, timeout=b.frames[-1][0])
+    assert np.hypot(*(end.robot[:2] - final.robot[:2])) < 15.0
+    if not held:                  # (the held ball's way round is longer than the forecast)
+        assert np.hypot(*(end.robot[:2] - spot)) < 30.0         # where the controller goes
     assert b.label.startswith("carry ball 1 round ball 2" if held else "go round ball 2")
 
 

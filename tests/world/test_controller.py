@@ -380,6 +380,51 @@ def test_going_round_keeps_the_held_ball_on_its_circle(sep, turn):
     assert abs(len(path) * 0.05 - (final.t - s.t)) < 0.5
 
 
+@pytest.mark.parametrize("dist", [300.0, 450.0, 800.0])
+@pytest.mark.parametrize("turn", [0.6, -1.0, 1.5])
+def test_the_robot_itself_goes_round_on_its_circle(dist, turn):
+    """An Approach with a bearing and an empty ring takes the robot itself round the ball
+    on its circle (turning in place onto the way round, then driving along it), not along
+    the chord to the spot: its distance holds within 10 mm all the way (the browser trial
+    saw "round ball 2 at 400 mm" dip to 357 mm), it ends facing the ball at the bearing,
+    nothing is pushed, and ``round_path`` ends where the controller does."""
+    centre = np.array([1500.0, 1500.0])
+    s = WorldState(robot=[centre[0] + dist, centre[1], math.pi], held=0,
+                   balls=[[600.0, 600.0], centre, [2500.0, 2500.0]])
+    goal = Approach(2, dist, turn)
+    tuning = Tuning(speed_limit=150.0)
+    seen = []
+
+    def check(w):
+        assert_valid(w, P)
+        seen.append(float(np.hypot(*(w.robot[:2] - centre))))
+    final, st = execute(s, goal, P, timeout=TIMEOUT, tuning=tuning, on_step=check)
+    assert st is GoalStatus.REACHED
+    assert max(abs(x - dist) for x in seen) < 10.0
+    assert np.allclose(final.balls, s.balls)
+    r = final.robot[:2] - centre
+    assert abs(math.remainder(math.atan2(r[1], r[0]) - turn, 2 * math.pi)) \
+        < TU.bearing_tolerance
+    path = round_path(s, goal, P, tuning, dt=0.05, duration=TIMEOUT)
+    assert path is not None
+    assert np.hypot(*(path[-1, :2] - final.robot[:2])) < 15.0
+    assert max(abs(np.hypot(*(path[:, :2] - centre).T) - dist)) < 10.0
+
+
+def test_the_robot_itself_drives_to_the_spot_when_a_ball_is_by_the_way():
+    """A ball within sweep reach of the arc: the robot does not go round on the circle
+    (round_path says None) and still reaches the spot."""
+    centre = np.array([1500.0, 1500.0])
+    by_the_way = centre + 450.0 * np.array([math.cos(0.6), math.sin(0.6)])
+    s = WorldState(robot=[centre[0] + 450.0, centre[1], math.pi], held=0,
+                   balls=[by_the_way, centre, [2500.0, 600.0]])
+    goal = Approach(2, 450.0, 1.2)
+    tuning = Tuning(speed_limit=150.0)
+    assert round_path(s, goal, P, tuning) is None
+    _, st = execute(s, goal, P, timeout=TIMEOUT, tuning=tuning)
+    assert st is GoalStatus.REACHED
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_going_round_on_random_layouts_pushes_nothing_and_keeps_the_separation(seed):
     """Random rooms, a held ball, a turn round another ball at its separation: on every

@@ -222,9 +222,10 @@ def orbit(snap: Snapshot, t0: float, wrt: int, sep: float, turn: float, k: Kinem
     if spot is None or status(snap, goal, params) is not GoalStatus.RUNNING:
         return None
     path = round_path(snap, goal, params, replace(DEFAULT_TUNING, speed_limit=k.place_speed_mm_s),
-                      dt=k.frame_s / 4, duration=k.frame_s * k.max_frames) if h else None
+                      dt=k.frame_s / 4, duration=k.frame_s * k.max_frames)
     if path is not None:
-        # the controller takes the ball round on its circle, the robot trailing it
+        # the controller goes round on the circle: the held ball, the robot trailing it, or
+        # the robot itself, turning to face WRT at the end
         poses = list(path[3::4])
         if len(path) % 4:
             poses.append(path[-1])     # reached between two frames

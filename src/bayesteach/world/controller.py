@@ -807,6 +807,11 @@ def _approach(v: _View, goal: Approach, params, tuning):
         return GoalStatus.REACHED, STOP
     if math.hypot(*(spot - v.pos)) < 30.0:
         move = _stand_off(v, j, d, err, params, tuning)   # at the spot: finish radially
+    elif not v.held and _round_self_clear(v, j, d, _bearing_of(spot, v.balls[j]), params,
+                                          tuning):
+        # the way round on the circle is clear: the robot keeps its distance all the way
+        move = _round_self_move(v.pos, v.h, v.balls[j], d, _bearing_of(spot, v.balls[j]),
+                                params, tuning)
     else:
         move = _drive_to(v, _detour(v, spot, v.others(), params, tuning), params, tuning)
     return GoalStatus.RUNNING, _shield(v, move, v.others(), params, tuning)
@@ -904,39 +909,122 @@ def _round_move(pos, h: float, centre, s: float, way: float, params, tuning) -> 
     return Action(speed, turn)
 
 
-def round_path(world, goal: Carry, params: WorldParams, tuning: Tuning = DEFAULT_TUNING,
-               dt: float = 0.1, duration: float = 6.0) -> np.ndarray | None:
-    """The robot's poses (N, 3) every ``dt`` s while the controller takes the held ball round
-    on its circle for ``goal`` (a Carry with a bearing), as a unicycle without acceleration
-    limits, until the goal is reached or ``duration`` has passed; None when the controller
-    would not go round on the circle from ``world`` (it drives to the spot instead, or the
-    goal is reached or fails). What a forecast of the way round needs."""
-    if not isinstance(goal, Carry) or goal.bearing is None:
-        raise ValueError(f"round_path needs a Carry with a bearing, got {goal!r}")
+def _bearing_of(point: np.ndarray, centre: np.ndarray) -> float:
+    return math.atan2(point[1] - centre[1], point[0] - centre[0])
+
+
+#: the robot itself turns in place onto the way round until this close to it (rad): driving
+#: further off it would take it off the circle
+_ROUND_SELF_CONE = math.radians(8.0)
+
+
+def _round_self_clear(v: _View, j: int, d: float, way: float, params, tuning) -> bool:
+    """Whether the robot itself (an empty ring) can go round ball ``j`` on its circle of
+    radius ``d`` to the bearing ``way``: it is on the circle now (within 30 mm), and every
+    point of the arc is inside the room and out of sweep reach of every other ball."""
+    rel = v.pos - v.balls[j]
+    reach = _sweep_reach(params, tuning) + 5.0
+    if abs(math.hypot(*rel) - d) > _ROUND_START_MM or d < reach:
+        return False
+    phi = math.atan2(rel[1], rel[0])
+    arc = float(wrap_angle(way - phi))
+    n = max(2, int(math.ceil(abs(arc) / math.radians(3.0))) + 1)
+    a = phi + np.linspace(0.0, arc, n)
+    points = v.balls[j] + d * np.column_stack([np.cos(a), np.sin(a)])
+    if not _inside(points, params, 5.0).all():
+        return False
+    for k in np.flatnonzero(v.others(j + 1)):
+        if np.hypot(*(points - v.balls[k]).T).min() < reach:
+            return False
+    return True
+
+
+def _round_self_move(pos, h: float, centre, d: float, way: float, params, tuning) -> _Move:
+    """Take the robot's centre round ``centre`` on the circle of radius ``d`` toward the
+    bearing ``way``: the velocity wanted along the circle (slowing to stop at ``way``) plus a
+    radial correction; the robot turns onto it (in place when it is far off the heading,
+    which keeps the distance) and drives, turning with the circle as it goes."""
+    px, py = pos[0] - centre[0], pos[1] - centre[1]
+    r = max(math.hypot(px, py), 1e-9)
+    phi = math.atan2(py, px)
+    along = _speed(float(wrap_angle(way - phi)) * d, params, tuning)
+    out = _speed(d - r, params, tuning)
+    er, et = (math.cos(phi), math.sin(phi)), (-math.sin(phi), math.cos(phi))
+    vx, vy = along * et[0] + out * er[0], along * et[1] + out * er[1]
+    top = min(params.max_speed, tuning.speed_limit)
+    norm = math.hypot(vx, vy)
+    if norm > top:
+        vx, vy, norm = vx * top / norm, vy * top / norm, top
+    if norm < 1e-6:
+        return _Move(STOP, 0.0)
+    err = float(wrap_angle(math.atan2(vy, vx) - h))
+    if abs(err) > _ROUND_SELF_CONE:
+        return _turn_by(err, params, tuning)
+    speed = norm * math.cos(err)
+    # the circle turns under the robot: its heading follows at (tangential speed) / d
+    tangential = speed * (math.cos(h) * et[0] + math.sin(h) * et[1])
+    turn = _turn(err, params, tuning) + tangential / d
+    turn = max(-params.max_turn_rate, min(params.max_turn_rate, turn))
+    return _Move(Action(speed, turn), err)
+
+
+def round_path(world, goal: Carry | Approach, params: WorldParams,
+               tuning: Tuning = DEFAULT_TUNING, dt: float = 0.1,
+               duration: float = 6.0) -> np.ndarray | None:
+    """The robot's poses (N, 3) every ``dt`` s while the controller goes round on a circle
+    for ``goal``, as a unicycle without acceleration limits, until the goal is reached or
+    ``duration`` has passed: a Carry with a bearing takes the held ball round its target;
+    an Approach with a bearing and an empty ring takes the robot itself round the ball,
+    then turns in place to face it. None when the controller would not go round on the
+    circle from ``world`` (it drives to the spot instead, or the goal is reached or fails).
+    What a forecast of the way round needs."""
+    if not isinstance(goal, Carry | Approach) or goal.bearing is None:
+        raise ValueError(f"round_path needs a Carry or Approach with a bearing, got {goal!r}")
     v = _View(world, params)
-    j = v.index(goal.target_ball)
-    if v.held in (0, goal.target_ball):
-        return None
-    s = _carry_target(v, goal.target_ball, goal.separation, params, tuning)
-    spot = _bearing_spot(v, j, s + params.ring_distance, goal.bearing, params, tuning)
+    L = params.ring_distance
+    if isinstance(goal, Carry):
+        j = v.index(goal.target_ball)
+        if v.held in (0, goal.target_ball):
+            return None
+        s = _carry_target(v, goal.target_ball, goal.separation, params, tuning)
+        spot = _bearing_spot(v, j, s + L, goal.bearing, params, tuning)
+    else:
+        j = v.index(goal.ball)
+        if v.held:
+            return None
+        s = _approach_target(v, goal.ball, goal.distance, params, tuning)
+        spot = _bearing_spot(v, j, s, goal.bearing, params, tuning)
     if spot is None:
         return None
-    there = spot - v.balls[j]
-    way = math.atan2(there[1], there[0])
-    if not _round_clear(v, j, s, way, params):
+    way = _bearing_of(spot, v.balls[j])
+    centre = v.balls[j]
+    if isinstance(goal, Carry):
+        if not _round_clear(v, j, s, way, params):
+            return None
+    elif math.hypot(*(spot - v.pos)) < 30.0 \
+            or not _round_self_clear(v, j, s, way, params, tuning):
         return None
     x, y, h = float(v.pos[0]), float(v.pos[1]), v.h
-    centre = v.balls[j]
-    L = params.ring_distance
     out = []
     for _ in range(int(round(duration / dt))):
-        px, py = x + L * math.cos(h) - centre[0], y + L * math.sin(h) - centre[1]
-        off = abs(float(wrap_angle(math.atan2(py, px) - way)))
-        if off < tuning.bearing_tolerance and abs(math.hypot(px, py) - s) \
-                < tuning.separation_tolerance:
-            break
-        # (the ball's speed is capped, so plan()'s cap on turning with a ball never bites)
-        a = _round_move((x, y), h, centre, s, way, params, tuning)
+        if isinstance(goal, Carry):
+            px, py = x + L * math.cos(h) - centre[0], y + L * math.sin(h) - centre[1]
+            off = abs(float(wrap_angle(math.atan2(py, px) - way)))
+            if off < tuning.bearing_tolerance and abs(math.hypot(px, py) - s) \
+                    < tuning.separation_tolerance:
+                break
+            # (the ball's speed is capped, so plan()'s cap on turning with a ball never bites)
+            a = _round_move((x, y), h, centre, s, way, params, tuning)
+        else:
+            if math.hypot(spot[0] - x, spot[1] - y) < 30.0:
+                # at the spot: the controller turns to face the ball (_stand_off), in place
+                face = math.atan2(centre[1] - y, centre[0] - x)
+                err = float(wrap_angle(face - h))
+                if abs(err) < tuning.face_tolerance:
+                    break
+                a = _turn_by(err, params, tuning).action
+            else:
+                a = _round_self_move((x, y), h, centre, s, way, params, tuning).action
         mid = h + 0.5 * a.turn * dt
         x, y, h = x + a.speed * math.cos(mid) * dt, y + a.speed * math.sin(mid) * dt, \
             h + a.turn * dt
