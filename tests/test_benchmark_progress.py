@@ -10,6 +10,7 @@ import pytest
 
 from bayesteach import benchmark as B
 from bayesteach.inference.base import Engine
+from bayesteach.models import DEFAULT_MODEL, MODELS
 from bayesteach.teaching import TEACHERS, loop
 from bayesteach.teaching.actions import InfoSelector, SampleSelector
 
@@ -29,8 +30,8 @@ def test_quick_progress_section_rows(result):
     assert {r["kind"] for r in rows} == {"session_speed", "session_breakdown",
                                          "progress_scaling", "progress_growth"}
     speed = {r["model"]: r for r in rows if r["kind"] == "session_speed"}
-    assert set(speed) == {"progress", "woodward2009"}
-    assert speed["progress"]["selector"] == "info"
+    assert set(speed) == {DEFAULT_MODEL, "progress", "woodward2009"}
+    assert speed[DEFAULT_MODEL]["selector"] == speed["progress"]["selector"] == "info"
     assert speed["woodward2009"]["selector"] == "sample"
     for r in speed.values():
         assert r["sessions"] == len(B.BenchConfig.quick().progress_seeds)
@@ -43,7 +44,7 @@ def test_quick_progress_section_rows(result):
 def test_quick_breakdown_adds_up(result):
     rows = result["rows"]
     presses = {r["model"]: r["presses"] for r in rows if r["kind"] == "session_speed"}
-    for model in ("progress", "woodward2009"):
+    for model in B.SESSION_MODELS:
         br = {r["part"]: r for r in rows
               if r["kind"] == "session_breakdown" and r["model"] == model}
         assert list(br) == list(B.PARTS)
@@ -57,7 +58,7 @@ def test_quick_breakdown_adds_up(result):
     # progress watches every recorded state; its watch costs more than the paper's no-op
     wp = {r["model"]: r for r in rows if r["kind"] == "session_breakdown"
           and r["part"] == "engine.watch"}
-    assert wp["progress"]["per_call_us_median"] > wp["woodward2009"]["per_call_us_median"]
+    assert wp[DEFAULT_MODEL]["per_call_us_median"] > wp["woodward2009"]["per_call_us_median"]
 
 
 def test_quick_scaling_rows(result):
@@ -71,7 +72,8 @@ def test_quick_scaling_rows(result):
         for op in ("watch", "update", "select"):
             assert r[f"{op}_calls"] > 0
             assert _positive(r[f"{op}_us_median"]) and _positive(r[f"{op}_us_p90"])
-    assert {r["n_static"] for r in sc} >= {28674}    # the default grid is among them
+    # the default model's own grid is among them
+    assert {r["n_static"] for r in sc} >= {MODELS[DEFAULT_MODEL]().static_values.shape[0]}
     growth = {r["op"]: r for r in result["rows"] if r["kind"] == "progress_growth"}
     assert set(growth) == {"watch", "update", "select"}
     for r in growth.values():
@@ -83,8 +85,9 @@ def test_result_is_json_and_report_section(result, tmp_path):
     lines = B.progress_report_lines(result)
     text = "\n".join(lines)
     assert lines[0] == B.PROGRESS_HEADING
-    assert "| progress | info |" in text and "| woodward2009 | sample |" in text
-    assert "| engine.watch |" in text and "28,674" in text
+    assert f"| {DEFAULT_MODEL} | info |" in text and "| woodward2009 | sample |" in text
+    n_static = MODELS[DEFAULT_MODEL]().static_values.shape[0]
+    assert "| engine.watch |" in text and f"{n_static:,}" in text
     # spliced into an existing report: the rest is kept, a second run replaces, not repeats
     path = tmp_path / "BENCHMARKS.md"
     path.write_text("# Benchmarks\n\n## Simulator\n\n- fast\n\nReproduce: `x`.\n")

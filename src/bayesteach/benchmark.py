@@ -13,16 +13,17 @@ Rows (JSON, one object each, ``kind`` tells which):
 ``simulator`` ``steps_per_s, simulated_s_per_wall_s, sessions_per_minute``.
 ``session_speed``      the progress section (issue 10): ``model, selector, sessions,
               simulated_s, wall_s, simulated_s_per_wall_s`` for whole simulated sessions of
-              the paper's task (Task(1, 2, 305), shaping teacher) with each model and its
-              own selector, the two models interleaved seed by seed in this process.
+              the paper's task (Task(1, 2, 305), shaping teacher) with each model of
+              :data:`SESSION_MODELS` (the default model, ``progress``, woodward2009) and its
+              own selector, interleaved seed by seed in this process.
 ``session_breakdown``  ``model, part, calls, total_s, share, per_call_us_median``: where
               the wall time of those sessions goes (an instrumented re-run of the same
               seeds, see :func:`session_breakdown`).
 ``progress_scaling``   ``sep_step_mm, n_habits, n_static, watch_us_*, update_us_*,
-              select_us_*``: one recorded progress session replayed through progress models
-              with different grids (collapsed engine), timing every ``Engine.watch`` (one per
-              state event), every ``Engine.update`` (one per press) and ``InfoSelector.select``
-              at fixed decision points.
+              select_us_*``: one recorded session of the default model replayed through
+              the default model with different grids (collapsed engine), timing every
+              ``Engine.watch`` (one per state event), every ``Engine.update`` (one per
+              press) and ``InfoSelector.select`` at fixed decision points.
 ``progress_growth``    ``op, exponent, exponent_large``: the fitted slope of log(time) on
               log(n_static) over every grid (and over the three largest).
 ``camera``    ``case, frames, render_ms_median, track_ms_median, track_ms_p90,
@@ -57,7 +58,7 @@ from typing import Any
 import numpy as np
 
 from .inference import ENGINES, Engine, InconsistentEvidence, MemoryCapExceeded
-from .models import Woodward2009
+from .models import DEFAULT_MODEL, Woodward2009
 from .snapshot import Snapshot
 
 __all__ = ["BenchConfig", "run_benchmarks", "write_report", "holding_session",
@@ -325,6 +326,9 @@ def physics_row(log: Callable[[str], None]) -> dict[str, Any]:
 
 #: the paper's task, taught by the shaping teacher (the demo's session)
 PROGRESS_TASK = (1, 2, 305.0)
+#: the whole sessions' models: the default, ``progress`` (whose styles it doubles) and the
+#: paper's, interleaved per seed
+SESSION_MODELS = tuple(dict.fromkeys((DEFAULT_MODEL, "progress", "woodward2009")))
 #: habit grids for :attr:`BenchConfig.progress_grids` (values, prior), each summing to 1
 HABIT_GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
     "one": {"silence": (0.4,), "silence_prior": (1.0,),
@@ -418,9 +422,12 @@ def session_breakdown(model: str, seed: int) -> tuple[Any, float, dict[str, list
 
 
 def _grid_model(sep_step_mm: float, habits: str) -> Any:
-    from .models import Progress, ProgressParams
+    """The default model with another separation step and habit grid."""
+    from .models import DEFAULT_MODEL, MODELS, ProgressParams
 
-    return Progress(ProgressParams(sep_step_mm=sep_step_mm, **HABIT_GRIDS[habits]))
+    cls = MODELS[DEFAULT_MODEL]
+    return cls(ProgressParams(**{**getattr(cls, "styles", {}), "sep_step_mm": sep_step_mm,
+                                 **HABIT_GRIDS[habits]}))
 
 
 def time_progress_grid(model: Any, session: Any, select_every: int, seed: int
@@ -474,10 +481,11 @@ def _learned_right(res: Any) -> bool:
 
 
 def progress_rows(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
-    """Whole sessions (progress vs woodward2009), their breakdown, and cost vs grid size."""
+    """Whole sessions (the default model, progress and woodward2009), their breakdown,
+    and the default's cost vs grid size."""
     from .models import MODELS
 
-    models = ("progress", "woodward2009")
+    models = SESSION_MODELS
     rows: list[dict[str, Any]] = []
     # 1. whole sessions, plain (the headline number), the two models interleaved per seed
     acc = {m: {"sim": 0.0, "wall": 0.0, "signals": 0, "results": []} for m in models}
@@ -526,7 +534,7 @@ def progress_rows(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str
         log(f"{m} breakdown: " + ", ".join(
             f"{r['part']} {r['share']:.0%}" for r in rows[-len(PARTS):]))
     # 3. watch / update / select vs the number of static hypotheses, one recorded session
-    session = acc["progress"]["results"][0].session
+    session = acc[DEFAULT_MODEL]["results"][0].session
     grid_rows = []
     for step_mm, habits in cfg.progress_grids:
         model = _grid_model(step_mm, habits)
@@ -858,10 +866,11 @@ def progress_report_lines(result: dict[str, Any]) -> list[str]:
                    f"{r['simulated_s_per_wall_s']:,.0f}x | "
                    f"{r['simulated_s_per_wall_s_median']:,.0f}x | "
                    f"{r['learned_right']}/{r['sessions']} | {r['gave_up']} |")
-    if "progress" in speed and "woodward2009" in speed:
-        pr, ww = speed["progress"], speed["woodward2009"]
+    if DEFAULT_MODEL in speed and "woodward2009" in speed:
+        pr, ww = speed[DEFAULT_MODEL], speed["woodward2009"]
         slower = ww["simulated_s_per_wall_s"] / pr["simulated_s_per_wall_s"]
-        out += ["", f"progress runs at {pr['simulated_s_per_wall_s']:,.0f}x real time "
+        out += ["", f"{DEFAULT_MODEL} (the default model) runs at "
+                f"{pr['simulated_s_per_wall_s']:,.0f}x real time "
                 f"(target: >= 500x), {slower:,.1f}x "
                 f"slower per simulated second than woodward2009 "
                 f"({ww['simulated_s_per_wall_s']:,.0f}x); its sessions are shorter "
@@ -906,12 +915,13 @@ def progress_report_lines(result: dict[str, Any]) -> list[str]:
     sc = [r for r in rows if r["kind"] == "progress_scaling"]
     if sc:
         out += ["", "### Cost vs the number of hypotheses", "",
-                "The first progress session above (its recorded events) replayed through "
-                "progress models with other grids (collapsed engine): every `Engine.watch` "
+                f"The first {DEFAULT_MODEL} session above (its recorded events) replayed "
+                f"through {DEFAULT_MODEL} with other grids (collapsed engine): every "
+                "`Engine.watch` "
                 "(per-frame silence update), every `Engine.update` (press), and "
                 "`InfoSelector.select` after every press and at regular state events. "
-                "Habits: `one` = 1 silence x 1 mistake rate x 3 styles x 2 delays, "
-                "`default` = 3 x 3 x 3 x 2, `wide` = 5 x 5 x 3 x 2.", "",
+                "Habits: `one` = 1 silence x 1 mistake rate x the default's styles x 2 "
+                "delays, `default` = 3 x 3 mistake rates, `wide` = 5 x 5.", "",
                 "| sep step mm | habits | tasks | S (static) | watch µs median | p90 | "
                 "update µs median | select µs median | p90 | select calls |",
                 "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
