@@ -118,13 +118,6 @@ class ProgressParams:
     #: this long in motion within a visit to the target, and coming to rest there again is a
     #: new occasion (a movement that ends at the target)
     rest_rearm_s: float = 1.0
-    #: a person sees that the robot has stopped once it has been still this long: coming to
-    #: rest at the target is an occasion then, not at the first still state (section 3)
-    rest_seen_s: float = 0.0
-    #: how much a silence counts: its log-likelihood (beyond the mistakes') times this, 1 =
-    #: as the Poisson model says; below 1, a person's silences are not independent (they
-    #: look away, get bored of rewarding, raise their bar), so a long one says less (section 4)
-    silence_weight: float = 1.0
     # section 4: a press this soon after the previous counted one is the same press
     double_tap_s: float = 0.5
     # section 5: confidence
@@ -167,11 +160,9 @@ class ProgressParams:
                 raise ValueError(f"each style_weights row needs {len(KINDS)} weights {KINDS}")
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name in ("target_frac", "rest_seen_s"):    # 0: off
-                if not (math.isfinite(v) and v >= 0) or (f.name == "target_frac" and v >= 1):
-                    raise ValueError(f"{f.name} must be a finite number >= 0"
-                                     + (" and < 1" if f.name == "target_frac" else "")
-                                     + f", got {v!r}")
+            if f.name == "target_frac":
+                if not (math.isfinite(v) and 0 <= v < 1):
+                    raise ValueError(f"target_frac must be in [0, 1), got {v!r}")
             elif isinstance(v, float) and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{f.name} must be a positive finite number, got {v!r}")
         if not self.sep_min_mm < self.sep_max_mm:
@@ -180,8 +171,6 @@ class ProgressParams:
             raise ValueError("need delay_min_s < delay_max_s")
         if not 0 < self.face_window_deg <= 180:
             raise ValueError(f"face_window_deg must be in (0, 180], got {self.face_window_deg}")
-        if not 0 < self.silence_weight <= 1:
-            raise ValueError(f"silence_weight must be in (0, 1], got {self.silence_weight!r}")
         if not self.target_mm < self.target_exit_mm:
             raise ValueError("need target_mm < target_exit_mm")
 
@@ -249,7 +238,6 @@ class Memory:
     q_low: np.ndarray      # the smallest min(q, tol) of this visit to the target
     settle_due: np.ndarray  # this visit began by motion and the robot has not stopped in it
     motion_s: np.ndarray   # seconds of motion in this visit since the robot last stopped
-    still_s: np.ndarray    # seconds since the robot last moved
 
     def copy(self) -> Memory:
         return Memory(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
@@ -498,7 +486,7 @@ class Progress:
                       a_best=np.full_like(a, self._face_window),
                       at_target=at_target, q_low=np.where(at_target, q, tol),
                       settle_due=np.zeros(stage.shape, dtype=bool),
-                      motion_s=np.zeros(stage.shape), still_s=np.zeros(stage.shape))
+                      motion_s=np.zeros(stage.shape))
 
     def moving(self, prev: Features, f: Features, dt: Any) -> np.ndarray:
         """Whether the robot drove or turned between two states, ``dt`` apart: ``(1,)``, or
@@ -588,14 +576,12 @@ class Progress:
         motion_s = np.where(was, mem.motion_s, 0.0) + np.where(mv, dt, 0.0)
         due = (mem.settle_due & was) | (on & ~was & ~changed) \
             | (was & (motion_s >= p.rest_rearm_s))
-        still_s = np.where(mv, 0.0, mem.still_s + dt)
-        settle = due & on & ~mv & (still_s >= p.rest_seen_s - 1e-9)
+        settle = due & on & ~mv
         occ[..., SETTLE] = np.where(settle, (tol - q_in) / tol, 0.0)
         return Memory(stage=stage, q=q, q_best=q_best, a=a, a_best=a_best,
                       at_target=at_target, q_low=q_low,
                       settle_due=due & ~settle & at_target,
-                      motion_s=np.where(settle | ~at_target, 0.0, motion_s),
-                      still_s=still_s), occ
+                      motion_s=np.where(settle | ~at_target, 0.0, motion_s)), occ
 
     # ---- context --------------------------------------------------------------------------
     def start(self, observation: Any) -> Context:
@@ -618,22 +604,6 @@ class Progress:
     def _integral(self, m: np.ndarray, dt: float) -> np.ndarray:
         """``(S,)`` integrated rate: occasion sums ``(D, NT, O)`` plus mistakes over ``dt``."""
         return self._integrals(m[None], np.array([dt])).ravel()
-
-    def _silence_integral(self, integral: np.ndarray, dt: Any) -> np.ndarray:
-        """``-log P(silence)`` from an integrated rate (:meth:`_integral`'s ``(S,)`` or
-        :meth:`_integrals`' batch with ``dt`` ``(C,)``): the rewards' part times
-        ``silence_weight``, the mistakes' in full."""
-        k = self.params.silence_weight
-        if k == 1.0:
-            return integral
-        dt = np.asarray(dt, dtype=float)
-        if integral.ndim == 1:
-            eps = np.broadcast_to(self._eps[None, None, :, None, None],
-                                  (self.n_tasks, *self.habit_shape)).ravel() * float(dt)
-        else:
-            eps = self._eps[None, None, None, :, None, None] \
-                * dt[:, None, None, None, None, None]
-        return k * integral + (1.0 - k) * eps
 
     def _integrals(self, m: np.ndarray, dt: np.ndarray) -> np.ndarray:
         """``(C, NT, MU, EPS, STY, D)``: :meth:`_integral` of a batch ``(C, D, NT, O)``."""
@@ -670,7 +640,7 @@ class Progress:
             seen = context.recent.plus(found)
             cdf = self._rates(seen, self.delay_cdf(t - seen.t)
                               - self.delay_cdf(np.maximum(t0, seen.t) - seen.t))
-            log_f = -self._silence_integral(self._integral(cdf, t - t0), t - t0)
+            log_f = -self._integral(cdf, t - t0)
         return WatchStep(log_f=log_f, t=t, features=f, memory=mem, found=found)
 
     def log_watch(self, step: WatchStep, static: np.ndarray, key: np.ndarray) -> np.ndarray:
@@ -882,8 +852,7 @@ class Progress:
             raised = window(t_mid, t_end[order]).transpose(0, 2, 1) \
                 @ occ.reshape(n, steps, -1)
             mass[order] += raised.reshape(n, n_delay, n_tasks, N_OCC)
-        log_sil = -self._silence_integral(self._integrals(mass, t_end - t0),
-                                          t_end - t0)                # (C, NT', MU, EPS, ...)
+        log_sil = -self._integrals(mass, t_end - t0)                 # (C, NT', MU, EPS, ...)
         if tasks is None or tasks.size == self.n_tasks:
             return log_sil.reshape(n, -1)
         # the other tasks: mistakes only
