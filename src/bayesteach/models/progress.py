@@ -106,10 +106,6 @@ class ProgressParams:
     progress_off_heading: float = 0.25
     target_mm: float = 40.0
     target_exit_mm: float = 55.0
-    #: a person's "close enough" grows with the separation (Weber's law): their threshold is
-    #: anywhere in (0, max(target_mm, target_frac * d)], the exit margin in proportion
-    #: (section 3, "target"); 0 keeps it at target_mm for every d
-    target_frac: float = 0.0
     target_repeat_s: float = 5.0
     #: the robot is "at rest" when it drives slower than this and turns slower than
     #: ``rest_deg_s`` (what a person calls stopped; camera noise is far below it)
@@ -160,10 +156,7 @@ class ProgressParams:
                 raise ValueError(f"each style_weights row needs {len(KINDS)} weights {KINDS}")
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "target_frac":
-                if not (math.isfinite(v) and 0 <= v < 1):
-                    raise ValueError(f"target_frac must be in [0, 1), got {v!r}")
-            elif isinstance(v, float) and not (math.isfinite(v) and v > 0):
+            if isinstance(v, float) and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{f.name} must be a positive finite number, got {v!r}")
         if not self.sep_min_mm < self.sep_max_mm:
             raise ValueError("need sep_min_mm < sep_max_mm")
@@ -235,7 +228,7 @@ class Memory:
     a: np.ndarray          # heading error toward the way to go, capped at face_window_deg
     a_best: np.ndarray     # its smallest value since the last press or stage change
     at_target: np.ndarray
-    q_low: np.ndarray      # the smallest min(q, tol) of this visit to the target
+    q_low: np.ndarray      # the smallest min(q, target_mm) of this visit to the target
     settle_due: np.ndarray  # this visit began by motion and the robot has not stopped in it
     motion_s: np.ndarray   # seconds of motion in this visit since the robot last stopped
 
@@ -344,9 +337,6 @@ class Progress:
         self.mov_t = np.repeat(pairs[:, 0], n_sep)
         self.wrt_t = np.repeat(pairs[:, 1], n_sep)
         self.sep_t = np.tile(self.separations, len(pairs))
-        # each task's widest "close enough" and the margin that ends a visit (section 3)
-        self.tol_t = np.maximum(p.target_mm, p.target_frac * self.sep_t)
-        self.exit_t = self.tol_t * (p.target_exit_mm / p.target_mm)
         self.n_tasks = self.mov_t.size
         self.n_pairs = len(pairs)
         self.pairs = pairs
@@ -446,12 +436,6 @@ class Progress:
         return np.where(inside[..., None], pdf / self._cdf_mass, 0.0)
 
     # ---- occasions (section 3) ------------------------------------------------------------
-    def _tolerance(self, tasks: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Per task (or per task of ``tasks``): the widest "close enough" and the exit."""
-        if tasks is None:
-            return self.tol_t, self.exit_t
-        return self.tol_t[tasks], self.exit_t[tasks]
-
     def _stage_q(self, f: Features, tasks: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per task (or per task of ``tasks``): stage, progress quantity q, the facing error
@@ -473,18 +457,18 @@ class Progress:
         # reaching for it, at WRT while placing, too far or too close alike; not at the
         # target, where the task is done (model.md: attention's share falls to 0 there)
         heading = np.where(reach, f.theta[..., mov], f.theta[..., wrt])
-        err = np.where((stage == OTHER) | (place & (q <= self._tolerance(tasks)[0])), np.inf,
+        err = np.where((stage == OTHER) | (place & (q <= self.params.target_mm)), np.inf,
                        heading)
         return stage, q, err, heading
 
     def initial_memory(self, f: Features) -> Memory:
         stage, q, err, _ = self._stage_q(f)
         a = np.minimum(err, self._face_window)
-        tol = self.tol_t
-        at_target = (stage == PLACE) & (q <= tol)
+        t_mm = self.params.target_mm
+        at_target = (stage == PLACE) & (q <= t_mm)
         return Memory(stage=stage, q=q, q_best=q.copy(), a=a,
                       a_best=np.full_like(a, self._face_window),
-                      at_target=at_target, q_low=np.where(at_target, q, tol),
+                      at_target=at_target, q_low=np.where(at_target, q, t_mm),
                       settle_due=np.zeros(stage.shape, dtype=bool),
                       motion_s=np.zeros(stage.shape))
 
@@ -550,22 +534,21 @@ class Progress:
         turn = np.where(stage != OTHER, np.maximum(best - a, 0.0), 0.0)
         occ[..., FACING] = turn / self._face_window
         a_best = np.minimum(best, a)
-        tol, exit_mm = self._tolerance(tasks)
-        on = (stage == PLACE) & (q <= tol)
+        on = (stage == PLACE) & (q <= p.target_mm)
         was = mem.at_target & ~changed
         # [choice] arrival, spread over the way in: a person's "close enough" is their own
-        # threshold r, anywhere in (0, tol] (tol = max(target_mm, target_frac * d)); the share
-        # of thresholds crossed since the last state is this state's part of the one arrival
-        # occasion (sum 1 when q reaches 0).
+        # threshold r, anywhere in (0, target_mm]; the share of thresholds crossed since the
+        # last state is this state's part of the one arrival occasion (sum 1 when q reaches 0).
         # Only motion arrives: a stage change where the robot stands (a capture, putting a
         # ball down) starts the visit where it is (then the dwelling rate), or every capture
         # and release would "arrive" at each separation it happens to be at
-        q_in = np.minimum(q, tol)
-        low = np.where(was, mem.q_low, np.where(changed, q_in, tol))
-        occ[..., ARRIVE] = np.where(stage == PLACE, np.maximum(low - q_in, 0.0), 0.0) / tol
+        q_in = np.minimum(q, p.target_mm)
+        low = np.where(was, mem.q_low, np.where(changed, q_in, p.target_mm))
+        occ[..., ARRIVE] = np.where(stage == PLACE, np.maximum(low - q_in, 0.0), 0.0) \
+            / p.target_mm
         occ[..., DWELL] = np.where(on & was, dt / p.target_repeat_s, 0.0)
-        at_target = on | (was & (stage == PLACE) & (q <= exit_mm))
-        q_low = np.where(at_target, np.minimum(low, q_in), tol)
+        at_target = on | (was & (stage == PLACE) & (q <= p.target_exit_mm))
+        q_low = np.where(at_target, np.minimum(low, q_in), p.target_mm)
         # [choice] coming to rest at the target: the arrival as a teacher who judges a
         # movement once it ends sees it (the first time the robot stops in a visit, by the
         # same share of thresholds as the arrival: a stop at q is "there" for those above q;
@@ -577,7 +560,7 @@ class Progress:
         due = (mem.settle_due & was) | (on & ~was & ~changed) \
             | (was & (motion_s >= p.rest_rearm_s))
         settle = due & on & ~mv
-        occ[..., SETTLE] = np.where(settle, (tol - q_in) / tol, 0.0)
+        occ[..., SETTLE] = np.where(settle, (p.target_mm - q_in) / p.target_mm, 0.0)
         return Memory(stage=stage, q=q, q_best=q_best, a=a, a_best=a_best,
                       at_target=at_target, q_low=q_low,
                       settle_due=due & ~settle & at_target,
