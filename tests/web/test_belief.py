@@ -66,6 +66,8 @@ def test_the_separation_curve_is_the_models_given_the_most_probable_pair():
     assert curve["tick"] == "{} mm"
     assert curve["given"] == (f"given {m.value_label('mov', lt.mov)} and "
                               f"{m.value_label('wrt', lt.wrt)}")
+    # the learned distance, the number the banner says, is marked on the curve
+    assert curve["learned"] == pytest.approx(lt.distance_mm, abs=0.05)
 
 
 def test_the_separation_curve_sharpens_as_the_shaping_teacher_teaches():

@@ -271,6 +271,12 @@ def test_the_separation_curve_and_the_press_reading_render(page, progress_server
     learned = page.get_by_test_id("learned")
     assert LEARNED.match(learned.text_content().removeprefix("so far: ")), \
         learned.text_content()
+    # the curve marks the learned distance, the number the learned line says (one number
+    # on the page, not a banner's and a peak's)
+    mm = re.search(r"(\d+) mm", learned.text_content())
+    if mm:
+        wait_until(lambda: curve.get_attribute("data-learned"))
+        assert abs(float(curve.get_attribute("data-learned")) - int(mm.group(1))) <= 25.0
 
 
 def test_teaching_through_the_camera_shows_its_view(page, tmp_path):

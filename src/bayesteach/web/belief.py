@@ -11,7 +11,9 @@ The page knows no model: every panel it draws comes from here, built from the mo
     ``probs``), ``kind = "curve"`` for more (``values``, ``probs``, ``tick`` a label template
     such as ``"{} mm"``, ``given`` the condition in words or None). A curve is the model's
     ``<name>_curve(posterior, mov=, wrt=)`` given the most probable pair when the model has
-    one (progress: ``separation_curve``), else the plain marginal. Every panel has its
+    one (progress: ``separation_curve``), with ``learned`` the learned task's distance (the
+    number the page's banner says, marked on the curve), else the plain marginal
+    (``learned`` None). Every panel has its
     ``entropy_bits`` and ``max_entropy_bits`` (:meth:`Posterior.max_entropy`).
 ``reading``
     How the model read the latest press: ``[{"type": name, "p": p}, ...]`` from
@@ -114,16 +116,19 @@ def belief_json(model: Any, posterior: Any, context: Any,
                          labels=[model.value_label(name, int(v)) for v in values],
                          probs=[float(x) for x in marg])
         else:
-            xs, ps, given = values, marg, None
+            xs, ps, given, mark = values, marg, None, None
             curve = getattr(model, f"{name}_curve", None)
             if callable(curve):
                 xs, ps = curve(posterior, mov=lt.mov, wrt=lt.wrt)
                 given = (f"given {model.value_label('mov', lt.mov)} "
                          f"and {model.value_label('wrt', lt.wrt)}")
+                # the learned task's distance, the number the banner says, on this curve
+                mark = None if lt.distance_mm is None else round(float(lt.distance_mm), 1)
             v0 = int(values[0])
             label = model.value_label(name, v0)
             tick = label.replace(str(v0), "{}", 1) if str(v0) in label else "{}"
             panel.update(kind="curve", values=[round(float(x), 3) for x in xs],
-                         probs=[round(float(x), 7) for x in ps], tick=tick, given=given)
+                         probs=[round(float(x), 7) for x in ps], tick=tick, given=given,
+                         learned=mark)
         panels.append(panel)
     return {"panels": panels, "learned": learned_json(lt, model)}

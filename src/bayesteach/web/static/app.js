@@ -1149,16 +1149,30 @@
     ctx.stroke();
     let best = 0;
     ps.forEach((p, i) => { if (p > ps[best]) best = i; });
+    // the learned distance (the banner's number) marked on the curve, so the page says one
+    // number, not a banner's and a peak's (the browser trial saw 331 against 325 mm)
+    const marked = pn.learned !== null && pn.learned !== undefined
+      && pn.learned >= xs[0] && pn.learned <= xs[xs.length - 1];
+    if (marked) {
+      ctx.save();
+      ctx.strokeStyle = "#c0392b"; ctx.lineWidth = 1.5 * dpr;
+      ctx.beginPath(); ctx.moveTo(X(pn.learned), box.y); ctx.lineTo(X(pn.learned), box.y + box.h);
+      ctx.stroke();
+      ctx.restore();
+    }
     ctx.fillStyle = "#1d1f23";
     ctx.font = `600 ${12 * dpr}px system-ui, "DejaVu Sans", sans-serif`;
-    const label = `most probable ${tickText(pn, xs[best])}: ${(100 * ps[best]).toFixed(1)} %`;
-    const width = ctx.measureText(label).width;  // kept inside the plot, next to the peak
-    const lx = Math.max(box.x + 2 * dpr, Math.min(X(xs[best]) + 6 * dpr, box.x + box.w - width - 2 * dpr));
+    const label = marked ? `learned ${tickText(pn, Math.round(pn.learned))}`
+      : `most probable ${tickText(pn, xs[best])}: ${(100 * ps[best]).toFixed(1)} %`;
+    const at = marked ? pn.learned : xs[best];
+    const width = ctx.measureText(label).width;  // kept inside the plot, next to the mark
+    const lx = Math.max(box.x + 2 * dpr, Math.min(X(at) + 6 * dpr, box.x + box.w - width - 2 * dpr));
     ctx.textAlign = "left";
     ctx.textBaseline = "top";
     ctx.fillText(label, lx, box.y + 2 * dpr);
     canvas.dataset.peak = String(ps[best]);
     canvas.dataset.peakValue = String(xs[best]);
+    canvas.dataset.learned = marked ? String(pn.learned) : "";
     canvas.dataset.points = String(xs.length);
     const note = $(`given-${pn.name}`);
     if (note) note.textContent = pn.given ? pn.given : "";
