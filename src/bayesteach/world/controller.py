@@ -857,6 +857,16 @@ def _carry(v: _View, goal: Carry, params, tuning):
 _ROUND_START_MM = 30.0
 
 
+def _arc(centre: np.ndarray, rel: np.ndarray, radius: float, way: float) -> np.ndarray:
+    """(N, 2) points every 3° or less on the circle of ``radius`` round ``centre``, from
+    the bearing of ``rel`` (a point's offset from ``centre``) to the bearing ``way``."""
+    phi = math.atan2(rel[1], rel[0])
+    arc = float(wrap_angle(way - phi))
+    n = max(2, int(math.ceil(abs(arc) / math.radians(3.0))) + 1)
+    a = phi + np.linspace(0.0, arc, n)
+    return centre + radius * np.column_stack([np.cos(a), np.sin(a)])
+
+
 def _round_clear(v: _View, j: int, s: float, way: float, params) -> bool:
     """Whether the held ball can be taken round ball ``j`` on its circle of radius ``s`` to
     the bearing ``way``: it is on the circle now (within 30 mm); the robot, trailing the ball
@@ -867,11 +877,7 @@ def _round_clear(v: _View, j: int, s: float, way: float, params) -> bool:
     rel = v.ring - v.balls[j]
     if abs(math.hypot(*rel) - s) > _ROUND_START_MM or s * s < (L + 5.0) ** 2 + L * L:
         return False
-    phi = math.atan2(rel[1], rel[0])
-    arc = float(wrap_angle(way - phi))
-    n = max(2, int(math.ceil(abs(arc) / math.radians(3.0))) + 1)
-    a = phi + np.linspace(0.0, arc, n)
-    points = v.balls[j] + s * np.column_stack([np.cos(a), np.sin(a)])
+    points = _arc(v.balls[j], rel, s, way)
     lo = L + params.robot_radius + 2.0
     if not ((points >= lo) & (points <= (params.room_width - lo,
                                          params.room_height - lo))).all():
@@ -880,6 +886,31 @@ def _round_clear(v: _View, j: int, s: float, way: float, params) -> bool:
         if np.hypot(*(points - v.balls[k]).T).min() < 2 * L + 5.0:
             return False
     return True
+
+
+def _tangent(point, centre) -> tuple[float, float]:
+    """The unit vector along the circle round ``centre`` through ``point`` (anticlockwise)."""
+    phi = math.atan2(point[1] - centre[1], point[0] - centre[0])
+    return -math.sin(phi), math.cos(phi)
+
+
+def _round_velocity(point, centre, s: float, way: float, params, tuning
+                    ) -> tuple[float, float, float]:
+    """``(vx, vy, |v|)``: the velocity wanted for ``point`` going round ``centre`` on the
+    circle of radius ``s`` toward the bearing ``way``: along the circle, slowing to stop at
+    ``way``, plus a radial correction, capped at the top speed."""
+    px, py = point[0] - centre[0], point[1] - centre[1]
+    r = math.hypot(px, py)
+    phi = math.atan2(py, px)
+    along = _speed(float(wrap_angle(way - phi)) * s, params, tuning)
+    out = _speed(s - r, params, tuning)
+    er, et = (math.cos(phi), math.sin(phi)), (-math.sin(phi), math.cos(phi))
+    vx, vy = along * et[0] + out * er[0], along * et[1] + out * er[1]
+    top = min(params.max_speed, tuning.speed_limit)
+    norm = math.hypot(vx, vy)
+    if norm > top:
+        vx, vy, norm = vx * top / norm, vy * top / norm, top
+    return vx, vy, norm
 
 
 def _round_move(pos, h: float, centre, s: float, way: float, params, tuning) -> Action:
@@ -891,17 +922,8 @@ def _round_move(pos, h: float, centre, s: float, way: float, params, tuning) -> 
     way the ball goes."""
     L = params.ring_distance
     c, si = math.cos(h), math.sin(h)
-    px, py = pos[0] + L * c - centre[0], pos[1] + L * si - centre[1]
-    r = math.hypot(px, py)
-    phi = math.atan2(py, px)
-    along = _speed(float(wrap_angle(way - phi)) * s, params, tuning)
-    out = _speed(s - r, params, tuning)
-    er, et = (math.cos(phi), math.sin(phi)), (-math.sin(phi), math.cos(phi))
-    vx, vy = along * et[0] + out * er[0], along * et[1] + out * er[1]
-    top = min(params.max_speed, tuning.speed_limit)
-    norm = math.hypot(vx, vy)
-    if norm > top:
-        vx, vy = vx * top / norm, vy * top / norm
+    vx, vy, _ = _round_velocity((pos[0] + L * c, pos[1] + L * si), centre, s, way, params,
+                                tuning)
     speed, turn = vx * c + vy * si, (-vx * si + vy * c) / L
     if abs(turn) > params.max_turn_rate:
         speed, turn = speed * params.max_turn_rate / abs(turn), \
@@ -926,11 +948,7 @@ def _round_self_clear(v: _View, j: int, d: float, way: float, params, tuning) ->
     reach = _sweep_reach(params, tuning) + 5.0
     if abs(math.hypot(*rel) - d) > _ROUND_START_MM or d < reach:
         return False
-    phi = math.atan2(rel[1], rel[0])
-    arc = float(wrap_angle(way - phi))
-    n = max(2, int(math.ceil(abs(arc) / math.radians(3.0))) + 1)
-    a = phi + np.linspace(0.0, arc, n)
-    points = v.balls[j] + d * np.column_stack([np.cos(a), np.sin(a)])
+    points = _arc(v.balls[j], rel, d, way)
     if not _inside(points, params, 5.0).all():
         return False
     for k in np.flatnonzero(v.others(j + 1)):
@@ -944,17 +962,8 @@ def _round_self_move(pos, h: float, centre, d: float, way: float, params, tuning
     bearing ``way``: the velocity wanted along the circle (slowing to stop at ``way``) plus a
     radial correction; the robot turns onto it (in place when it is far off the heading,
     which keeps the distance) and drives, turning with the circle as it goes."""
-    px, py = pos[0] - centre[0], pos[1] - centre[1]
-    r = max(math.hypot(px, py), 1e-9)
-    phi = math.atan2(py, px)
-    along = _speed(float(wrap_angle(way - phi)) * d, params, tuning)
-    out = _speed(d - r, params, tuning)
-    er, et = (math.cos(phi), math.sin(phi)), (-math.sin(phi), math.cos(phi))
-    vx, vy = along * et[0] + out * er[0], along * et[1] + out * er[1]
-    top = min(params.max_speed, tuning.speed_limit)
-    norm = math.hypot(vx, vy)
-    if norm > top:
-        vx, vy, norm = vx * top / norm, vy * top / norm, top
+    vx, vy, norm = _round_velocity(pos, centre, d, way, params, tuning)
+    et = _tangent(pos, centre)
     if norm < 1e-6:
         return _Move(STOP, 0.0)
     err = float(wrap_angle(math.atan2(vy, vx) - h))
