@@ -52,7 +52,7 @@ evaluate: $(STAMP)
 	$(BIN)/bayesteach evaluate --algorithms bayes,counting,append,qlearning,tamer \
 	  --models progress-rest,progress,woodward2009 --teachers $(EVAL_TARGETS) --episodes 200 --seed 2026 \
 	  --max-teaching-s 600 --workers 2 --json out/eval.json --report EVALUATION.md
-	$(BIN)/bayesteach evaluate --algorithms bayes,counting \
+	$(BIN)/bayesteach evaluate --algorithms bayes,counting --models progress-rest,progress \
 	  --teachers $(EVAL_PEOPLE) --sabl-grid --episodes 20 --seed 2026 --max-teaching-s 600 \
 	  --workers 2 --json out/eval_people.json --report EVALUATION-people.md
 	$(BIN)/bayesteach evaluate --algorithms bayes --teachers $(EVAL_ROBUST) \
