@@ -753,6 +753,20 @@ def test_batched_forecasts_match_one_at_a_time(held):
     for b, row in zip(cands, part, strict=True):
         ref = _silence_one_at_a_time(model, eng.context, b.frames, tasks=some)
         assert row == pytest.approx(ref, rel=1e-12, abs=1e-12), b.label
+    # the selector's per-task sums, computed by the model without the (C, S) table, are
+    # the weighted sums of 1 - exp(log silence) over each task's hypotheses; with a subset
+    # forecast (the others: mistakes only), with every task, and under any weights
+    rng = np.random.default_rng(5)
+    for w in (eng.posterior().static_probs(), rng.dirichlet(np.ones(batch.shape[1]))):
+        for tasks in (cands[0].tasks, some, None):
+            bs = [dataclasses.replace(b, tasks=tasks) for b in cands]
+            p_press = -np.expm1(model.press_log_silences(eng.context, bs))
+            w_task, pw_task = model.task_press_probs(eng.context, bs, w)
+            by = model.task_index
+            np.testing.assert_allclose(w_task, np.bincount(by, weights=w), rtol=1e-12,
+                                       atol=1e-15)
+            ref = np.stack([np.bincount(by, weights=w * row) for row in p_press])
+            np.testing.assert_allclose(pw_task, ref, rtol=1e-12, atol=1e-15)
     stacked = Features.stack([snap_now, events[3].snapshot])
     for k, s in enumerate([snap_now, events[3].snapshot]):
         one = Features.of(s)
@@ -809,6 +823,36 @@ def test_the_info_selector_never_repeats_a_motion_that_left_the_robot_in_place()
     assert sel.select(Post(), Toy(), None, here, rng).label == "other"    # did not move
     moved = Snapshot(np.array([600.0, 500.0, 0.0]), here.balls, 0)
     assert sel.select(Post(), Toy(), None, moved, rng).label == "stuck"   # moved since
+
+
+def test_the_info_selector_scores_alike_with_the_models_per_task_sums_and_without():
+    """The selector takes the model's task_press_probs where it has one; hidden, it falls
+    back on the (C, S) silences: every candidate's score is the same to 1e-12."""
+    from bayesteach.teaching.actions import InfoSelector
+    from bayesteach.world.physics import WorldParams
+
+    model = MODELS["progress-rest"].for_balls(2)
+    events = capture_session(press_at=1.3)
+
+    class Generic:                      # the same model without its per-task sums
+        def __getattr__(self, name):
+            if name == "task_press_probs":
+                raise AttributeError(name)
+            return getattr(model, name)
+
+    eng = _engine(model, events)
+    calls, per_task = [], model.task_press_probs
+    model.task_press_probs = lambda *a: (calls.append(1), per_task(*a))[1]
+    scores = []
+    for m in (model, Generic()):
+        sel = InfoSelector()
+        sel.select(eng.posterior(), m, eng.context, events[-1].snapshot,
+                   np.random.default_rng(0), world_params=WorldParams())
+        scores.append(dict(sel.last_scores))
+    assert calls == [1]                 # the model's own sums, once; then the fallback
+    assert scores[0].keys() == scores[1].keys() and len(scores[0]) > 3
+    for label, x in scores[0].items():
+        assert x == pytest.approx(scores[1][label], rel=1e-12, abs=1e-15), label
 
 
 def test_no_orbit_before_the_evidence_favours_a_pair():

@@ -782,6 +782,26 @@ class Progress:
         step for those still going (longest first, so they are a prefix of the batch); the
         occasions of every step are then weighted by their delay mass in one matrix product.
         """
+        mass, duration = self._forecast_mass(context, forecasts, tail_s, tasks)
+        n = len(forecasts)
+        log_sil = -self._integrals(mass, duration)                   # (C, NT', MU, EPS, ...)
+        if tasks is None or tasks.size == self.n_tasks:
+            return log_sil.reshape(n, -1)
+        # the other tasks: mistakes only
+        out = np.empty((n, self.n_tasks, self.n_habits))
+        out[:, tasks] = log_sil.reshape(n, tasks.size, -1)
+        rest = np.setdiff1d(np.arange(self.n_tasks), tasks, assume_unique=True)
+        out[:, rest] = np.broadcast_to(-self._eps[None, None, :, None, None]
+                                       * duration[:, None, None, None, None],
+                                       (n, *self.habit_shape)).reshape(n, 1, -1)
+        return out.reshape(n, -1)
+
+    def _forecast_mass(self, context: Context, forecasts: Sequence[list[tuple[float, Any]]],
+                       tail_s: float, tasks: np.ndarray | None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """``(C, D, NT', O)`` the delay mass, within each forecast and its tail, of every
+        occasion (those already seen and those the forecast raises) for the tasks ``tasks``
+        (all: None), and ``(C,)`` how long each forecast and its tail last (s)."""
         t0 = context.t if context.t is not None else 0.0
         n = len(forecasts)
         lengths = np.array([len(f) for f in forecasts], dtype=int)
@@ -835,17 +855,7 @@ class Progress:
             raised = window(t_mid, t_end[order]).transpose(0, 2, 1) \
                 @ occ.reshape(n, steps, -1)
             mass[order] += raised.reshape(n, n_delay, n_tasks, N_OCC)
-        log_sil = -self._integrals(mass, t_end - t0)                 # (C, NT', MU, EPS, ...)
-        if tasks is None or tasks.size == self.n_tasks:
-            return log_sil.reshape(n, -1)
-        # the other tasks: mistakes only
-        out = np.empty((n, self.n_tasks, self.n_habits))
-        out[:, tasks] = log_sil.reshape(n, tasks.size, -1)
-        rest = np.setdiff1d(np.arange(self.n_tasks), tasks, assume_unique=True)
-        out[:, rest] = np.broadcast_to(-self._eps[None, None, :, None, None]
-                                       * (t_end - t0)[:, None, None, None, None],
-                                       (n, *self.habit_shape)).reshape(n, 1, -1)
-        return out.reshape(n, -1)
+        return mass, t_end - t0
 
     @property
     def task_index(self) -> np.ndarray:
@@ -892,6 +902,47 @@ class Progress:
             out[idx] = self.silence_log_probs(context, [behaviours[i].frames for i in idx],
                                               tasks=tasks)
         return out
+
+    def task_press_probs(self, context: Context, behaviours: Sequence[Any],
+                         weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(NT,)`` P(task) and ``(C, NT)`` P(task, a press during behaviour c): the
+        teacher's habits marginalised under ``weights`` (``(S,)`` posterior probabilities).
+
+        The same numbers as summing ``weights * (1 - exp(press_log_silences))`` over each
+        task's hypotheses, computed without the ``(C, S)`` table (section 6): a press comes
+        from the occasions (probability ``1 - exp(-A)``, A their integrated rate, which does
+        not depend on the mistake rate) or from a mistake (``1 - exp(-eps T)``, which depends
+        on nothing else), ``p = pA + (1 - pA) pE``; tasks the behaviour does not forecast
+        get the mistakes only (``pA = 0``)."""
+        w = np.asarray(weights, dtype=float).reshape(self.n_tasks, *self.habit_shape)
+        w_task = w.reshape(self.n_tasks, -1).sum(axis=1)
+        w_eps = w.sum(axis=(1, 3, 4))                                       # (NT, EPS)
+        out = np.empty((len(behaviours), self.n_tasks))
+        groups: dict[Any, list[int]] = {}
+        for i, b in enumerate(behaviours):
+            groups.setdefault(None if b.tasks is None else b.tasks.tobytes(), []).append(i)
+        # the weights as (NT, D * MU * STY, EPS), rows in the order of the occasions' rates
+        w_by = w.transpose(0, 4, 1, 3, 2).reshape(self.n_tasks, -1, w.shape[2])
+        c_t = self._c.reshape(-1, N_OCC).T                                  # (O, MU * STY)
+        for idx in groups.values():
+            tasks = behaviours[idx[0]].tasks
+            mass, duration = self._forecast_mass(
+                context, [behaviours[i].frames for i in idx], 2.0, tasks)   # (C, D, NT', O)
+            p_eps = -np.expm1(-duration[:, None] * self._eps[None, :])        # (C, EPS)
+            pw = p_eps @ w_eps.T                                               # mistakes
+            n, n_d, n_t = mass.shape[:3]
+            # P(a press from the occasions) per (task, candidate, delay, mu, style)
+            p_occ = -np.expm1(-(mass.transpose(2, 0, 1, 3) @ c_t))        # (NT', C, D, MU*STY)
+            ws = w_by if tasks is None else w_by[tasks]                     # (NT', D*MU*STY, EPS)
+            # sum over the habits of P(h) P(occasion press) P(no mistake), per mistake rate
+            g = p_occ.reshape(n_t, n, -1) @ ws                              # (NT', C, EPS)
+            gain = np.einsum("tce,ce->ct", g, 1.0 - p_eps)
+            if tasks is None:
+                pw += gain
+            else:
+                pw[:, tasks] += gain
+            out[idx] = pw
+        return w_task, out
 
     # ---- internals ------------------------------------------------------------------------
     def _snapshot(self, observation: Any) -> Snapshot:

@@ -13,7 +13,9 @@ for the robot until its next decision. Selectors are picked by name from :data:`
     press under every hypothesis; the selector scores the mutual information between the task
     and the press / silence outcome (APReL), per second, with a bonus for acting out the most
     probable task. Works with any model that provides ``behaviours`` and
-    ``press_log_silence`` (the predicted press rate) and ``task_index``.
+    ``press_log_silence`` (the predicted press rate) and ``task_index``; a model may also
+    provide ``task_press_probs`` (each task's weight and its weight with a press, summed
+    over its hypotheses: the same numbers without the per-hypothesis table).
 """
 
 from __future__ import annotations
@@ -174,12 +176,18 @@ class InfoSelector:
         # decision_index when it has one: no reward for splitting hairs; several rows are
         # several partitions, averaged), else every task
         task = np.atleast_2d(getattr(model, "decision_index", model.task_index))
-        batch = getattr(model, "press_log_silences", None)
-        log_sil = batch(context, options) if batch is not None else \
-            np.stack([model.press_log_silence(context, b) for b in options])
-        p_press = -np.expm1(log_sil)
-        gain = _mean_information(w, p_press, task, np.asarray(model.task_index)) \
-            / np.maximum([b.duration_s for b in options], 0.5)
+        fine = np.asarray(model.task_index)
+        starts = _run_starts(fine)
+        by_task = getattr(model, "task_press_probs", None)
+        if by_task is not None and starts is not None and _unions_of_runs(task, starts):
+            # the model sums its hypotheses into tasks itself (no (C, S) table)
+            info = _grouped_information(*by_task(context, options, w), task[:, starts])
+        else:
+            batch = getattr(model, "press_log_silences", None)
+            log_sil = batch(context, options) if batch is not None else \
+                np.stack([model.press_log_silence(context, b) for b in options])
+            info = _mean_information(w, -np.expm1(log_sil), task, fine)
+        gain = info / np.maximum([b.duration_s for b in options], 0.5)
         scores_a = gain * np.where([b.exploit for b in options], 1.0 + self.exploit_bonus, 1.0)
         if self._last is not None and same_place(self._last[1], snap):
             # the motion picked last time left the robot where it was (its goal was done or
@@ -209,14 +217,25 @@ def _mean_information(w: np.ndarray, p_press: np.ndarray, partitions: np.ndarray
     grouped in runs), the hypotheses are first summed into those groups once: the
     information depends only on each part's weight and expected press, so this is exact."""
     starts = _run_starts(fine) if partitions.shape[0] > 1 else None
-    if starts is not None and all(
-            np.all(row == np.repeat(row[starts], np.diff(np.r_[starts, fine.size])))
-            for row in partitions):
-        w_f, pw_f = _sum_runs(w, p_press, starts)
-        live = w_f > 0
-        p_f = np.where(live, pw_f / np.where(live, w_f, 1.0), 0.0)
-        w, p_press, partitions = w_f, p_f, partitions[:, starts]
+    if starts is not None and _unions_of_runs(partitions, starts):
+        return _grouped_information(*_sum_runs(w, p_press, starts), partitions[:, starts])
     return np.mean([press_information(w, p_press, row) for row in partitions], axis=0)
+
+
+def _grouped_information(w_f: np.ndarray, pw_f: np.ndarray, partitions: np.ndarray
+                         ) -> np.ndarray:
+    """``(C,)`` the information averaged over ``partitions`` (K, G) of G groups, from each
+    group's weight ``w_f`` (G,) and its weight with a press ``pw_f`` (C, G)."""
+    live = w_f > 0
+    p_f = np.where(live, pw_f / np.where(live, w_f, 1.0), 0.0)
+    return np.mean([press_information(w_f, p_f, row) for row in partitions], axis=0)
+
+
+def _unions_of_runs(partitions: np.ndarray, starts: np.ndarray) -> bool:
+    """Whether every row of ``partitions`` (K, S) is constant on each run (its groups are
+    unions of the runs beginning at ``starts``)."""
+    sizes = np.diff(np.r_[starts, partitions.shape[1]])
+    return all(np.array_equal(row, np.repeat(row[starts], sizes)) for row in partitions)
 
 
 def _run_starts(labels: np.ndarray) -> np.ndarray | None:
