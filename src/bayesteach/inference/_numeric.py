@@ -24,9 +24,11 @@ def exp_below(a: np.ndarray, top: float) -> np.ndarray:
     cannot change a sum that contains ``exp(0) = 1``, and the CPU's slow path for underflowing
     exponentials would otherwise cost 3-20x the whole operation. Log weights are never touched.
     """
-    d = np.subtract(a, top)
-    e = np.exp(np.maximum(d, _FLOOR))
-    np.multiply(e, d >= _FLOOR, out=e)
+    e = np.subtract(a, top)
+    keep = e >= _FLOOR
+    np.maximum(e, _FLOOR, out=e)
+    np.exp(e, out=e)            # in place: one new array (a large temporary costs page faults)
+    np.multiply(e, keep, out=e)
     return e
 
 
