@@ -703,7 +703,7 @@ def _silence_one_at_a_time(model, context, frames, tail_s=2.0, tasks=None):
         f = Features.of(s)
         mem, occ = model.detect(mem, f, t, t - t_prev, tasks,
                                 moving=model.moving(prev, f, t - t_prev))
-        recent = recent.plus(model._occasions_at(0.5 * (t_prev + t), occ))
+        recent = recent.plus(Occasions.of(0.5 * (t_prev + t), occ))
         t_prev, prev = t, f
     mass = model._rates(recent, model.delay_cdf(t_end - recent.t) - model.delay_cdf(t0 - recent.t))
     log_sil = -model._integral(mass, t_end - t0)
@@ -715,16 +715,15 @@ def _silence_one_at_a_time(model, context, frames, tail_s=2.0, tasks=None):
     return out.ravel()
 
 
-@pytest.mark.parametrize("held,judge_s", [(0, 0.0), (1, 0.0), (1, 0.6)])
-def test_batched_forecasts_match_one_at_a_time(held, judge_s):
+@pytest.mark.parametrize("held", [0, 1])
+def test_batched_forecasts_match_one_at_a_time(held):
     """Every candidate of a decision, scored together, gets the silence it gets alone (the
-    selector's batch), for all tasks and for the relevant ones; ragged lengths included;
-    with the target's occasions credited later too (``judge_delay_s``)."""
+    selector's batch), for all tasks and for the relevant ones; ragged lengths included."""
     from bayesteach.models.progress import Features
     from bayesteach.models.progress_acts import behaviours
     from bayesteach.world.physics import WorldParams
 
-    model = MODELS["progress-rest"].for_balls(3).with_params(judge_delay_s=judge_s)
+    model = MODELS["progress"].for_balls(3)
     balls = np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1100.0]])
     events, t = [], 0.0
     for i in range(25):              # the robot drives toward ball 1 (and takes it)

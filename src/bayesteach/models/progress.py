@@ -44,8 +44,6 @@ FACING, PROGRESS, CAPTURE, ARRIVE, DWELL, RECENT, SETTLE = range(7)
 N_OCC = 7
 POINT = np.array([False, False, True, True, False, False, True])
 KIND_OF_OCC = np.array([0, 1, 2, 3, 3, 1, 3])     # occasion column -> index into KINDS
-#: the columns a person judges (is the task done?) rather than reacts to
-JUDGED = KIND_OF_OCC == KINDS.index("target")
 PROGRESS_REFS = ("best", "recent")
 #: when a style rewards the arrival at the target: as the robot gets there ("passing"), or
 #: once it has stopped there ("at rest"; section 3)
@@ -116,10 +114,6 @@ class ProgressParams:
     #: this long in motion within a visit to the target, and coming to rest there again is a
     #: new occasion (a movement that ends at the target)
     rest_rearm_s: float = 1.0
-    #: [choice, experimental] a person judging whether the task is done takes this much
-    #: longer to press than one reacting to progress (a choice reaction, not a simple one):
-    #: the target occasions (arrival, at rest, dwelling) are credited this much later
-    judge_delay_s: float = 0.0
     # section 4: a press this soon after the previous counted one is the same press
     double_tap_s: float = 0.5
     # section 5: confidence
@@ -160,12 +154,8 @@ class ProgressParams:
             _tuple_of_floats("style_weights row", tuple(row), 0.0, 0.999)
             if len(row) != len(KINDS):
                 raise ValueError(f"each style_weights row needs {len(KINDS)} weights {KINDS}")
-        if not (math.isfinite(self.judge_delay_s) and 0 <= self.judge_delay_s <= 5):
-            raise ValueError(f"judge_delay_s must be in [0, 5] s, got {self.judge_delay_s!r}")
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "judge_delay_s":
-                continue
             if isinstance(v, float) and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{f.name} must be a positive finite number, got {v!r}")
         if not self.sep_min_mm < self.sep_max_mm:
@@ -626,7 +616,7 @@ class Progress:
         # [choice] what is seen at this state happened somewhere since the last one: on
         # average half-way, which is when the teacher's reaction delay starts
         t_occ = t if context.t is None else 0.5 * (context.t + t)
-        found = self._occasions_at(t_occ, occ)
+        found = Occasions.of(t_occ, occ)
         if context.t is not None:
             # the rate over (t0, t]: earlier occasions, and the new ones from t_occ on (zero
             # at the recording rate, where t - t_occ is below the shortest delay)
@@ -635,15 +625,6 @@ class Progress:
                               - self.delay_cdf(np.maximum(t0, seen.t) - seen.t))
             log_f = -self._integral(cdf, t - t0)
         return WatchStep(log_f=log_f, t=t, features=f, memory=mem, found=found)
-
-    def _occasions_at(self, t: float, occ: np.ndarray) -> Occasions:
-        """The occasions ``(NT, O)`` seen at ``t``; the target's ``judge_delay_s`` later."""
-        shift = self.params.judge_delay_s
-        if not shift:
-            return Occasions.of(t, occ)
-        react = np.where(JUDGED, 0.0, occ)
-        judged = np.where(JUDGED, occ, 0.0)
-        return Occasions(np.array([t, t + shift]), np.stack([react, judged]))
 
     def log_watch(self, step: WatchStep, static: np.ndarray, key: np.ndarray) -> np.ndarray:
         log_f = step.log_f
@@ -873,11 +854,6 @@ class Progress:
             # NT * O); the steps after a forecast's end hold no occasions
             raised = window(t_mid, t_end[order]).transpose(0, 2, 1) \
                 @ occ.reshape(n, steps, -1)
-            shift = self.params.judge_delay_s
-            if shift:       # the target's occasions are credited later (_occasions_at)
-                judged = np.where(JUDGED, occ, 0.0).reshape(n, steps, -1)
-                raised += (window(t_mid + shift, t_end[order])
-                           - window(t_mid, t_end[order])).transpose(0, 2, 1) @ judged
             mass[order] += raised.reshape(n, n_delay, n_tasks, N_OCC)
         return mass, t_end - t0
 
