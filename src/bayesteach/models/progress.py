@@ -893,11 +893,7 @@ class Progress:
         """``(C, S)``: :meth:`press_log_silence` of each behaviour, batched where they
         forecast the same tasks (the candidates of one decision do)."""
         out = np.empty((len(behaviours), self.static_values.shape[0]))
-        groups: dict[Any, list[int]] = {}
-        for i, b in enumerate(behaviours):
-            key = None if b.tasks is None else b.tasks.tobytes()
-            groups.setdefault(key, []).append(i)
-        for idx in groups.values():
+        for idx in _same_tasks(behaviours):
             tasks = behaviours[idx[0]].tasks
             out[idx] = self.silence_log_probs(context, [behaviours[i].frames for i in idx],
                                               tasks=tasks)
@@ -918,13 +914,10 @@ class Progress:
         w_task = w.reshape(self.n_tasks, -1).sum(axis=1)
         w_eps = w.sum(axis=(1, 3, 4))                                       # (NT, EPS)
         out = np.empty((len(behaviours), self.n_tasks))
-        groups: dict[Any, list[int]] = {}
-        for i, b in enumerate(behaviours):
-            groups.setdefault(None if b.tasks is None else b.tasks.tobytes(), []).append(i)
         # the weights as (NT, D * MU * STY, EPS), rows in the order of the occasions' rates
         w_by = w.transpose(0, 4, 1, 3, 2).reshape(self.n_tasks, -1, w.shape[2])
         c_t = self._c.reshape(-1, N_OCC).T                                  # (O, MU * STY)
-        for idx in groups.values():
+        for idx in _same_tasks(behaviours):
             tasks = behaviours[idx[0]].tasks
             mass, duration = self._forecast_mass(
                 context, [behaviours[i].frames for i in idx], 2.0, tasks)   # (C, D, NT', O)
@@ -954,6 +947,15 @@ class Progress:
             raise ValueError(
                 f"the model has {self.n_balls} balls but the snapshot has {snap.n_balls}")
         return snap
+
+
+def _same_tasks(behaviours: Sequence[Any]) -> list[list[int]]:
+    """The indices of ``behaviours`` grouped by the tasks they forecast (one batch each;
+    the candidates of one decision share them)."""
+    groups: dict[Any, list[int]] = {}
+    for i, b in enumerate(behaviours):
+        groups.setdefault(None if b.tasks is None else b.tasks.tobytes(), []).append(i)
+    return list(groups.values())
 
 
 #: docs/progress-model.md section 3, "target, at rest": each of the three styles also as a
