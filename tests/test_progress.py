@@ -982,8 +982,9 @@ def _carry_then_press(stop_mm: float, presses: tuple[float, ...] = ()):
 
 
 def test_a_press_read_as_the_finished_task_asks_which_ball_first():
-    """The decision a press prompts: read as the task done, more likely than not (a second
-    press 5 s on while the ball stays: the finished task rewarded while it lasts), the only
+    """The decision a press prompts: read as the task done with a fair chance
+    (``Kinematics.after_press_target``; a second press 5 s on while the ball stays: the
+    finished task rewarded while it lasts), the only
     candidates are the orbits (which ball is the separation measured from?); a press read
     otherwise (the first: progress toward a separation beyond), or a decision later on, gets
     every kind of candidate. (A teacher who rarely errs: with the default grid of mistake
@@ -1006,11 +1007,12 @@ def test_a_press_read_as_the_finished_task_asks_which_ball_first():
 
     events = _carry_then_press(500.0, presses=(0.45, 5.45))
     first, second = (i for i, ev in enumerate(events) if isinstance(ev, SignalEvent))
+    bar = Kinematics().after_press_target
     read, cands = decide(events[:first + 1])
-    assert read[target] < 0.5
+    assert read[target] < bar
     assert {"carry", "hold"} <= {b.kind for b in cands}
     read, cands = decide(events[:second + 1])
-    assert read[target] > 0.5, dict(zip(model.type_names, read.round(3), strict=True))
+    assert read[target] > bar, dict(zip(model.type_names, read.round(3), strict=True))
     assert cands and {b.kind for b in cands} == {"orbit"}
     assert "carry ball 1 round ball 2 at 500 mm" in {b.label for b in cands}
     # the decision after the next state event: every kind again

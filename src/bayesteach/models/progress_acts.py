@@ -67,6 +67,11 @@ class Kinematics:
     #: the decision a press prompts (the loop re-plans at a press, states come every 0.2 s):
     #: when the press reads as the finished task, only orbits are offered (:func:`behaviours`)
     after_press_s: float = 0.6
+    #: ... when the model reads the press as the finished task with at least this
+    #: probability (the default model's teacher may reward the target at rest, and that half
+    #: of the belief reads a press on the way as a mistake: a final as the ball passes reads
+    #: as the target with 0.2-0.4)
+    after_press_target: float = 0.2
     #: end a forecast that stops short of ``max_frames`` with one more frame at rest (the
     #: robot holds still for a late press): for a model whose teacher may reward the target
     #: once the robot has stopped there (``style_arrival``, :data:`~.progress.REST_STYLES`)
@@ -382,12 +387,14 @@ def behaviours(model: Any, posterior: Any, context: Any, snap: Snapshot,
                     if bh is not None:
                         out.append(bh)
     out.append(hold(snap, t0, k))
-    # [choice] the decision a press prompts, the press read as the finished task more likely
-    # than not: the question left is which ball the separation is measured from, asked now,
-    # before the teacher, satisfied, stops pressing (a final-only teacher gives two finals; at
-    # the robot's next stop both pairs' targets would often fit them both, a coin toss)
+    # [choice] the decision a press prompts, the press read as the finished task with a fair
+    # chance (after_press_target): the question left is which ball the separation is
+    # measured from, asked now, before the teacher, satisfied, stops pressing (a final-only
+    # teacher gives two finals; at the robot's next stop both pairs' targets would often fit
+    # them both, a coin toss)
     orbits = [bh for bh in out if bh.kind == "orbit"]
     if orbits and context.m and t0 - context.last_press < k.after_press_s \
-            and posterior.latest_type_probs()[TYPE_NAMES.index("target")] > 0.5:
+            and posterior.latest_type_probs()[TYPE_NAMES.index("target")] \
+            > k.after_press_target:
         out = orbits
     return [replace(bh, tasks=tasks) for bh in out]
