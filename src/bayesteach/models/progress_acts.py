@@ -67,10 +67,10 @@ class Kinematics:
     #: the decision a press prompts (the loop re-plans at a press, states come every 0.2 s):
     #: when the press reads as the finished task, only orbits are offered (:func:`behaviours`)
     after_press_s: float = 0.6
-    #: ... when the model reads the press as the finished task with at least this
+    #: the press "reads as the finished task" when its type is ``target`` with more than this
     #: probability (the default model's teacher may reward the target at rest, and that half
     #: of the belief reads a press on the way as a mistake: a final as the ball passes reads
-    #: as the target with 0.2-0.4)
+    #: as the target with 0.2-0.4; docs/progress-model.md, section 7)
     after_press_target: float = 0.2
     #: end a forecast that stops short of ``max_frames`` with one more frame at rest (the
     #: robot holds still for a late press): for a model whose teacher may reward the target
