@@ -209,6 +209,34 @@ def test_a_goal_that_leaves_the_robot_where_it_is_is_given_up_after_stall_s(monk
     assert first_replan(moving) == pytest.approx(30.2)
 
 
+def test_the_follower_says_when_it_holds_still_after_its_goals(monkeypatch):
+    """``holding``: the goals are done and the robot waits ``wait_s`` for a press before it
+    re-plans (what the page tells a person who sees it stop); not while a goal runs, and
+    not for a plan without goals."""
+    import bayesteach.teaching.loop as loop_mod
+    from bayesteach.teaching.loop import GoalFollower, LoopParams
+    from bayesteach.world.controller import GoalStatus
+    from bayesteach.world.physics import STOP, WorldParams
+
+    status = {"now": GoalStatus.RUNNING}
+    monkeypatch.setattr(loop_mod, "plan", lambda seen, goal, wp, tuning: (status["now"], STOP))
+    seen = Snapshot(np.array([1500.0, 1000.0, 0.0]),
+                    np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1100.0]]), 0)
+    follow = GoalFollower(WorldParams(), LoopParams())
+    assert not follow.holding
+    follow.start((Approach(1, 400.0), Approach(2, 300.0)), 0.0, wait_s=1.5)
+    assert follow.decide(seen, 0.2) == (STOP, False) and not follow.holding
+    status["now"] = GoalStatus.REACHED
+    follow.decide(seen, 0.4)
+    assert not follow.holding                          # the second goal is next
+    follow.decide(seen, 0.6)
+    assert follow.holding                              # both done: holding for a press
+    assert follow.decide(seen, 1.6)[1] is False and follow.holding
+    assert follow.decide(seen, 2.2)[1] is True         # 1.5 s on: re-plan
+    follow.start((), 3.0)
+    assert not follow.holding
+
+
 def test_the_info_selector_gives_up_a_stalled_goal_and_the_paper_selector_does_not():
     from bayesteach.teaching.actions import InfoSelector, Plan
 

@@ -109,7 +109,8 @@ def test_learned_task_carries_the_models_words_and_confidence(model):
     assert learned["describe"] == s.loop.model.describe(lt)
     assert learned["text"].startswith(learned["describe"] + ", ")
     assert learned["confident"] is lt.confident
-    assert sigs[-1]["plan"] == {"label": s.loop.plan.label, "showing": s.loop.plan.showing}
+    assert sigs[-1]["plan"] == {"label": s.loop.plan.label, "showing": s.loop.plan.showing,
+                                 "holding": s.loop.holding}
 
 
 def test_a_confident_belief_is_flagged():
@@ -130,7 +131,8 @@ def test_frames_carry_the_plan_and_the_belief_when_it_changes():
         s.advance(0.04)
         frames.append(s.frame())
     assert all(isinstance(f["plan"]["label"], str) and f["plan"]["label"] for f in frames)
-    assert frames[-1]["plan"] == {"label": s.loop.plan.label, "showing": s.loop.plan.showing}
+    assert frames[-1]["plan"] == {"label": s.loop.plan.label, "showing": s.loop.plan.showing,
+                                 "holding": s.loop.holding}
     with_belief = [f for f in frames if "belief" in f]
     # progress reads silence as evidence: the belief changes without a press, <= 2 a second
     assert 2 <= len(with_belief) <= 5

@@ -241,6 +241,22 @@ def progress_server(tmp_path_factory):
         yield url
 
 
+def test_the_page_says_when_the_robot_pauses_for_a_reward(page, progress_server):
+    """Its goals done, the robot holds still a moment for a late press, and the page says so
+    (a person who sees it stop would think it stuck: the browser trial of 2026-12-21).
+    Checked every frame: at speed 2 the pause lasts 0.75 s."""
+    page.goto(f"{progress_server}/?seed=5&layout=paper&speed=2")
+    plan = page.get_by_test_id("plan")
+    expect(plan).to_contain_text("Doing now: ")
+    expect(plan).not_to_contain_text("pausing")
+    page.wait_for_function("() => document.querySelector('[data-testid=plan]').textContent"
+                           ".includes('— done, pausing a moment for your reward')",
+                           polling="raf", timeout=60_000)
+    # and it goes on: the next decision's words replace the pause
+    page.wait_for_function("() => !document.querySelector('[data-testid=plan]').textContent"
+                           ".includes('pausing')", polling="raf", timeout=30_000)
+
+
 def test_the_separation_curve_and_the_press_reading_render(page, progress_server):
     page.goto(f"{progress_server}/?seed=5&layout=paper&speed=2")
     expect(page.get_by_test_id("mode")).to_have_text("teaching")
@@ -415,7 +431,10 @@ def test_the_banner_does_not_flicker_when_the_robot_is_just_sure(browser, server
         # while the model updates and the robot decides)
         t_sure = float(banner.get_attribute("data-sure-at"))
         assert t_sure >= t_press
-        page.keyboard.press("Space")           # reward 3: not confident any more
+        # reward 3: not confident any more (300 ms on, as the others: presses closer than
+        # MERGE_PRESS_S to the last count once, and the reply to press 2 can come sooner)
+        page.wait_for_timeout(300)
+        page.keyboard.press("Space")
         expect(count).to_have_text("3")
         t3 = float(page.get_by_test_id("time").text_content())
         if t3 - t_sure < 1.5:                  # still within the hold: shown

@@ -145,6 +145,12 @@ class GoalFollower:
             replan = True
         return action, replan
 
+    @property
+    def holding(self) -> bool:
+        """Whether the plan's goals are all done and the robot holds still until it
+        re-plans (for a late press, ``wait_s``); False for a plan without goals."""
+        return bool(self.goals) and self.index >= len(self.goals)
+
     def _stalled(self, seen: Snapshot | WorldState, t: float) -> bool:
         """Whether the running goal has left the robot where it was for ``stall_s``."""
         if self.stall_s is None:
@@ -248,6 +254,12 @@ class TeachingLoop:
     def world(self) -> WorldState | Snapshot:
         """The room as it is (the simulator's world), or as last seen on a real platform."""
         return self.platform.world
+
+    @property
+    def holding(self) -> bool:
+        """Whether the robot has done what it planned and holds still, waiting a moment
+        for a press before it decides again (:attr:`GoalFollower.holding`)."""
+        return self._follow.holding
 
     def snapshot(self) -> Snapshot:
         """What the robot sees now (the overhead camera; noisy if a camera rng was given)."""

@@ -579,7 +579,8 @@ class LiveSession:
     def _plan_json(self) -> dict[str, Any]:
         """What the robot is doing now, in the selector's words."""
         plan = self.loop.plan
-        return {"label": plan.label, "showing": bool(plan.showing)}
+        return {"label": plan.label, "showing": bool(plan.showing),
+                "holding": self.loop.holding}
 
     # ---- messages ----------------------------------------------------------------------------
     def hello(self) -> dict[str, Any]:

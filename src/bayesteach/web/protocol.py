@@ -62,8 +62,9 @@ variable of the model (``model.task_names``), ``kind`` ``"bars"`` (``values``, `
 ``probs``) or ``"curve"`` (``values``, ``probs``, ``tick``, ``given``), each with
 ``entropy_bits`` and ``max_entropy_bits``. ``learned`` is ``{mov, wrt, distance_mm,
 probability, confident, describe, text}`` (``describe``: the model's own words). ``plan`` is
-``{label, showing}``: what the robot is doing, and whether it is acting out a task it is
-confident of. ``reading`` is ``[{type, p}, ...]``, most probable first.
+``{label, showing, holding}``: what the robot is doing, whether it is acting out a task it
+is confident of, and whether it has done it and holds still a moment for a press before it
+decides again. ``reading`` is ``[{type, p}, ...]``, most probable first.
 ``learned``
     On "done teaching": ``learned`` (as above), ``signals``, ``session_id`` (in the store;
     ``null`` if nothing was taught).

@@ -1206,7 +1206,11 @@
     if (planText) {
       const b = document.createElement("b");
       b.textContent = "Doing now: ";
-      plan.append(b, planText + (v.plan.showing ? " (showing you what it learned)" : ""));
+      // done and holding still for a moment: a person sees a robot that stopped and may
+      // think it stuck (the browser trial of 2026-12-21); say that a reward is welcome now
+      const how = v.plan.showing ? " (showing you what it learned)"
+        : v.plan.holding ? " — done, pausing a moment for your reward" : "";
+      plan.append(b, planText + how);
     }
     plan.dataset.showing = v.plan && v.plan.showing ? "true" : "false";
     const reading = $("reading");
