@@ -67,7 +67,18 @@ def test_the_separation_curve_is_the_models_given_the_most_probable_pair():
     assert curve["given"] == (f"given {m.value_label('mov', lt.mov)} and "
                               f"{m.value_label('wrt', lt.wrt)}")
     # the learned distance, the number the banner says, is marked on the curve
-    assert curve["learned"] == pytest.approx(lt.distance_mm, abs=0.05)
+    assert curve["learned"] == pytest.approx(lt.distance_mm, abs=5e-4)
+
+
+def test_the_curves_mark_rounds_to_the_number_the_banner_says():
+    """365.46 mm is "365 mm" in the banner; the mark must not be rounded to 365.5 first
+    (the page rounds it again, to 366: seen in the browser trial)."""
+    m = MODELS["progress"].for_balls(3)
+    s = LiveSession(None, seed=1, model="progress")
+    lt = LearnedTask(mov=1, wrt=2, distance_mm=365.46, probability=0.9, confident=False)
+    b = belief_json(s.loop.model, s.loop.engine.posterior(), s.loop.engine.context, lt)
+    (curve,) = [p for p in b["panels"] if p["name"] == "separation"]
+    assert round(curve["learned"]) == 365 and m.describe(lt).endswith("365 mm from ball 2")
 
 
 def test_the_separation_curve_sharpens_as_the_shaping_teacher_teaches():

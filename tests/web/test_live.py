@@ -246,6 +246,9 @@ def test_finish_executes_the_learned_task_from_the_start_layout():
     learned, execution = s.finish()
     assert learned["signals"] == 7 and learned["session_id"] is None
     lt = s.loop.learned()
+    # the panels come with the answer, read from the same posterior: the curve marks the
+    # number the answer says, not the last frame's
+    assert learned["belief"]["learned"] == learned["learned"]
     assert learned["learned"]["text"] == describe_learned(lt, s.loop.model)
     assert learned["learned"]["describe"] == s.loop.model.describe(lt)
     assert lt.distance_mm is not None and execution["status"] == "reached"

@@ -123,7 +123,9 @@ def belief_json(model: Any, posterior: Any, context: Any,
                 given = (f"given {model.value_label('mov', lt.mov)} "
                          f"and {model.value_label('wrt', lt.wrt)}")
                 # the learned task's distance, the number the banner says, on this curve
-                mark = None if lt.distance_mm is None else round(float(lt.distance_mm), 1)
+                # (to 1e-3 mm: rounded to 0.1 mm first, 365.46 became 365.5, which the page
+                # rounds to 366 while the banner's "365 mm" rounds the number itself)
+                mark = None if lt.distance_mm is None else round(float(lt.distance_mm), 3)
             v0 = int(values[0])
             label = model.value_label(name, v0)
             tick = label.replace(str(v0), "{}", 1) if str(v0) in label else "{}"

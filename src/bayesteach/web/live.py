@@ -751,6 +751,8 @@ class LiveSession:
         self._end_current()
         loop = self.loop
         lt = loop.learned()
+        # the panels as the answer stands: the curve's mark is the number the answer says
+        belief = self._belief()
         execution = loop.execute(self.task)
         session_id = None
         if self.sink is not None and self.sink.active and self.writer is not None:
@@ -763,7 +765,7 @@ class LiveSession:
                   for ev in execution.session.states]
         return [
             {"type": "learned", "learned": learned, "signals": len(loop.reports),
-             "session_id": session_id},
+             "session_id": session_id, "belief": belief},
             {"type": "execution", "status": execution.status,
              "separation_mm": execution.separation_mm, "error_mm": execution.error_mm,
              "learned": learned, "states": states},

@@ -67,7 +67,8 @@ is confident of, and whether it has done it and holds still a moment for a press
 decides again. ``reading`` is ``[{type, p}, ...]``, most probable first.
 ``learned``
     On "done teaching": ``learned`` (as above), ``signals``, ``session_id`` (in the store;
-    ``null`` if nothing was taught).
+    ``null`` if nothing was taught), ``belief`` (as above: the panels the answer was read
+    from, so that the page's curve marks the number the answer says).
 ``execution``
     Then the robot performing it from the start layout: ``status``, ``separation_mm``,
     ``error_mm``, ``learned`` and ``states`` ``[{t, robot, balls, held}, ...]`` (5 per

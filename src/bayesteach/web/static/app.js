@@ -161,6 +161,11 @@
         break;
       case "learned":
         live.learned = msg.learned;
+        // the panels the answer was read from (the last frame's may be a moment older)
+        if (msg.belief) {
+          live.belief = msg.belief;
+          if (view === live) { chartsDirty = true; updateBelief(live); }
+        }
         live.final = true;
         live.sessionId = msg.session_id;
         refreshSessions();
