@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..inference import MemoryCapExceeded
-from ..models import DEFAULT_MODEL, MODELS
+from ..models import DEFAULT_MODEL, MODELS, LearnedTask
 from ..replay import SignalReport
 from ..session import Event, Header
 from ..teaching import TEACHERS, StoreSink, Task, TeachingLoop
@@ -568,13 +568,14 @@ class LiveSession:
             msg[COMMIT_KEY] = self.sink.last
         return msg
 
-    def _belief(self) -> dict[str, Any]:
-        """The panels and the learned task now (:func:`bayesteach.web.belief.belief_json`)."""
+    def _belief(self, learned: LearnedTask | None = None) -> dict[str, Any]:
+        """The panels and the learned task now (:func:`bayesteach.web.belief.belief_json`;
+        ``learned``: the learned task, if already computed from the same posterior)."""
         engine = self.loop.engine
         post = engine.posterior()
         self._belief_key = (post.n_signals, post.log_evidence)
         self._belief_wall = 0.0
-        return belief_json(self.loop.model, post, engine.context)
+        return belief_json(self.loop.model, post, engine.context, learned)
 
     def _plan_json(self) -> dict[str, Any]:
         """What the robot is doing now, in the selector's words."""
@@ -752,7 +753,7 @@ class LiveSession:
         loop = self.loop
         lt = loop.learned()
         # the panels as the answer stands: the curve's mark is the number the answer says
-        belief = self._belief()
+        belief = self._belief(lt)
         execution = loop.execute(self.task)
         session_id = None
         if self.sink is not None and self.sink.active and self.writer is not None:
