@@ -470,10 +470,13 @@ def test_arrival_is_spread_over_the_way_in():
     assert not _arrivals(model, [600.0, 500.0, 450.0])[:, far].any()
 
 
-def _settles(model: Progress, seps: list[float]) -> np.ndarray:
+def _settles(model: Progress, seps: list[float], column: int | None = None) -> np.ndarray:
     """As :func:`_arrivals`, with the robot's motion read between states as the watch reads
-    it (:meth:`Progress.moving`): the "at rest" arrivals (``SETTLE``) per state."""
+    it (:meth:`Progress.moving`): the "at rest" arrivals (``SETTLE``, or the occasions of
+    ``column``) per state."""
     from bayesteach.models.progress import SETTLE, Features
+
+    column = SETTLE if column is None else column
 
     def at(s: float) -> Features:
         return Features.of(Snapshot(np.array([s + 98.0, 0.0, math.pi]),
@@ -485,7 +488,7 @@ def _settles(model: Progress, seps: list[float]) -> np.ndarray:
     for k, s in enumerate(seps[1:], start=1):
         f = at(s)
         mem, occ = model.detect(mem, f, 0.2 * k, 0.2, moving=model.moving(prev, f, 0.2))
-        out.append(occ[:, SETTLE])
+        out.append(occ[:, column])
         prev = f
     return np.array(out)
 
@@ -526,6 +529,42 @@ def test_coming_to_rest_at_the_target_is_its_own_arrival():
     assert not MODELS["progress"].for_balls(3)._c[..., _S].any()
     assert (model._c[:, rest, SETTLE] > 0).all() and not model._c[:, rest, ARRIVE].any()
     assert (model._c[:, ~rest, ARRIVE] > 0).all() and not model._c[:, ~rest, SETTLE].any()
+
+
+def test_a_teacher_who_judges_each_movement_rewards_its_progress_once_it_ends():
+    """[choice] Progress as a teacher who judges a movement once it has ended sees it: at the
+    first still state after motion, the new ground since the last press or stop, a point
+    occasion of size gain / progress_mm up to 1; nothing while it moves, nothing for a
+    movement that ends no better, and only the "at rest" progress style rewards it."""
+    from bayesteach.models.progress import MOVEMENT_STYLES, PROGRESS, STOP_PROGRESS
+
+    model = Progress(ProgressParams(**MOVEMENT_STYLES))
+    pm = model.params.progress_mm
+    task = int(np.flatnonzero((model.mov_t == 1) & (model.wrt_t == 2)
+                              & (model.sep_t == 300.0))[0])
+    # 900 -> 600 mm and a stop: 300 mm of new ground (size capped at 1); then 600 -> 580
+    # and a stop: 20 mm more; then out to 700 and a stop: worse, nothing
+    seps = [900.0, 800.0, 700.0, 600.0, 600.0, 600.0, 590.0, 580.0, 580.0, 650.0, 700.0,
+            700.0]
+    got = _settles(model, seps, STOP_PROGRESS)[:, task]
+    np.testing.assert_allclose(got, [0, 0, 0, 1.0, 0, 0, 0, 20.0 / pm, 0, 0, 0])
+    # back in from 700 to 560 and a stop: only the ground beyond the best stop (580) is new
+    back = _settles(model, [*seps, 650.0, 560.0, 560.0], STOP_PROGRESS)[:, task]
+    np.testing.assert_allclose(back[-3:], [0.0, 0.0, 20.0 / pm])
+    # passing through without stopping raises nothing
+    assert not _settles(model, [900.0, 800.0, 700.0, 600.0, 500.0],
+                        STOP_PROGRESS)[:, task].any()
+    # only the style that judges progress at rest weighs it, and it weighs no progress in
+    # motion; the other styles the other way round
+    judged = np.asarray(model.params.style_progress_ref) == "at rest"
+    assert judged.sum() == 1
+    assert (model._c[:, judged, STOP_PROGRESS] > 0).all()
+    assert not model._c[:, judged, PROGRESS].any()
+    assert not model._c[:, ~judged, STOP_PROGRESS].any()
+    # the registered models have no such style
+    for name in MODELS:
+        if name.startswith("progress"):
+            assert not MODELS[name].for_balls(3)._c[..., STOP_PROGRESS].any()
 
 
 def test_the_robot_is_at_rest_when_the_free_balls_keep_their_distance_and_bearing():

@@ -29,7 +29,7 @@ from ..snapshot import Snapshot
 from .base import LearnedTask, describe_task
 
 __all__ = ["Progress", "ProgressMoment", "ProgressRest", "ProgressParams", "Occasions", "KINDS",
-           "TYPE_NAMES", "MOMENT_STYLES", "REST_STYLES"]
+           "TYPE_NAMES", "MOMENT_STYLES", "MOVEMENT_STYLES", "REST_STYLES"]
 
 #: what a press can reward (section 3); the press types add mistake and repeat (section 4)
 KINDS = ("facing", "progress", "capture", "target")
@@ -39,12 +39,16 @@ MISTAKE, REPEAT = 0, 5
 #: (progress per ``progress_mm`` of progress, dwelling per ``target_repeat_s`` at the target)
 #: and progress on any ground, covered before or not (``RECENT``: the "recent" reference)
 #: and the robot coming to rest at the target (``SETTLE``: the arrival as a teacher who judges
-#: a movement when it ends sees it)
-FACING, PROGRESS, CAPTURE, ARRIVE, DWELL, RECENT, SETTLE = range(7)
-N_OCC = 7
-POINT = np.array([False, False, True, True, False, False, True])
-KIND_OF_OCC = np.array([0, 1, 2, 3, 3, 1, 3])     # occasion column -> index into KINDS
-PROGRESS_REFS = ("best", "recent")
+#: a movement when it ends sees it) and the progress of a movement as such a teacher sees it
+#: when the movement ends (``STOP_PROGRESS``)
+FACING, PROGRESS, CAPTURE, ARRIVE, DWELL, RECENT, SETTLE, STOP_PROGRESS = range(8)
+N_OCC = 8
+POINT = np.array([False, False, True, True, False, False, True, True])
+KIND_OF_OCC = np.array([0, 1, 2, 3, 3, 1, 3, 1])  # occasion column -> index into KINDS
+#: what progress is measured from, and when it is rewarded: new ground since the last press
+#: as the robot covers it ("best"), any improvement on a moment ago ("recent"), or new ground
+#: judged once a movement has ended ("at rest"; section 3)
+PROGRESS_REFS = ("best", "recent", "at rest")
 #: when a style rewards the arrival at the target: as the robot gets there ("passing"), or
 #: once it has stopped there ("at rest"; section 3)
 ARRIVALS = ("passing", "at rest")
@@ -231,6 +235,8 @@ class Memory:
     q_low: np.ndarray      # the smallest min(q, target_mm) of this visit to the target
     settle_due: np.ndarray  # this visit began by motion and the robot has not stopped in it
     motion_s: np.ndarray   # seconds of motion in this visit since the robot last stopped
+    q_stop: np.ndarray     # the smallest q at a stop since the last press or stage change
+    moved: np.ndarray      # the robot was moving at the last state (a stop ends a movement)
 
     def copy(self) -> Memory:
         return Memory(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
@@ -367,10 +373,12 @@ class Progress:
         w[..., DWELL] = np.asarray(p.style_dwell)[None, :]
         recent = np.asarray(p.style_progress_ref) == "recent"
         w[..., RECENT] = np.where(recent, w[..., PROGRESS], 0.0)
-        w[..., PROGRESS] = np.where(recent, 0.0, w[..., PROGRESS])
+        judged = np.asarray(p.style_progress_ref) == "at rest"
+        w[..., STOP_PROGRESS] = np.where(judged, w[..., PROGRESS], 0.0)
+        w[..., PROGRESS] = np.where(recent | judged, 0.0, w[..., PROGRESS])
         at_rest = np.asarray(p.style_arrival) == "at rest"
-        #: whether any style rewards the target at rest (else the robot's motion is not read)
-        self._judges_rest = bool(at_rest.any())
+        #: whether any style rewards something at rest (else the robot's motion is not read)
+        self._judges_rest = bool(at_rest.any() or judged.any())
         w[..., SETTLE] = np.where(at_rest, w[..., ARRIVE], 0.0)
         w[..., ARRIVE] = np.where(at_rest, 0.0, w[..., ARRIVE])
         rate = (1.0 - mu) * w
@@ -470,7 +478,8 @@ class Progress:
                       a_best=np.full_like(a, self._face_window),
                       at_target=at_target, q_low=np.where(at_target, q, t_mm),
                       settle_due=np.zeros(stage.shape, dtype=bool),
-                      motion_s=np.zeros(stage.shape))
+                      motion_s=np.zeros(stage.shape), q_stop=q.copy(),
+                      moved=np.zeros(stage.shape, dtype=bool))
 
     def moving(self, prev: Features, f: Features, dt: Any) -> np.ndarray:
         """Whether the robot drove or turned between two states, ``dt`` apart: ``(1,)``, or
@@ -561,10 +570,21 @@ class Progress:
             | (was & (motion_s >= p.rest_rearm_s))
         settle = due & on & ~mv
         occ[..., SETTLE] = np.where(settle, (p.target_mm - q_in) / p.target_mm, 0.0)
+        # [choice] progress as a teacher who judges each movement once it has ended sees it:
+        # at the first still state after motion, the new ground since the last press (or
+        # the last such stop), a point occasion of size gain / progress_mm up to 1 (a
+        # person's "better" is their own margin, anywhere in (0, progress_mm]); ground
+        # covered and lost again within the movement earns nothing
+        stop = mem.moved & ~mv & same
+        gain_stop = np.maximum(mem.q_stop - q, 0.0)
+        occ[..., STOP_PROGRESS] = np.where(
+            stop, np.minimum(gain_stop * weight / p.progress_mm, 1.0), 0.0)
+        q_stop = np.where(same, np.where(stop, np.minimum(mem.q_stop, q), mem.q_stop), q)
         return Memory(stage=stage, q=q, q_best=q_best, a=a, a_best=a_best,
                       at_target=at_target, q_low=q_low,
                       settle_due=due & ~settle & at_target,
-                      motion_s=np.where(settle | ~at_target, 0.0, motion_s)), occ
+                      motion_s=np.where(settle | ~at_target, 0.0, motion_s),
+                      q_stop=q_stop, moved=np.broadcast_to(mv, stage.shape)), occ
 
     # ---- context --------------------------------------------------------------------------
     def start(self, observation: Any) -> Context:
@@ -675,7 +695,8 @@ class Progress:
             context.last_press = step.t
             # the teacher's new reference: progress from here on is new ground
             # (facing is not: turning to the right ball earns its reward once per stage)
-            context.memory = replace(context.memory, q_best=context.memory.q.copy())
+            context.memory = replace(context.memory, q_best=context.memory.q.copy(),
+                                     q_stop=context.memory.q.copy())
         context.m += 1
 
     # ---- reading the posterior (sections 5-6) ---------------------------------------------
@@ -972,6 +993,22 @@ REST_STYLES: dict[str, tuple] = {
     "style_progress_ref": ("best",) * 6,
     "style_arrival": ("passing",) * 3 + ("at rest",) * 3,
     "style_prior": (0.275, 0.125, 0.1, 0.275, 0.125, 0.1),
+}
+
+#: docs/progress-model.md section 3, "progress, judged at rest": :data:`REST_STYLES` and a
+#: seventh style, a shaper who judges each movement once it has ended (progress and the
+#: target at rest; half of the at-rest shaper's prior), for ``ProgressParams(
+#: **MOVEMENT_STYLES)``. Not the default: measured (section 7), it helps the blind teacher
+#: who judges movements (teaching/blind.py ``ChunkJudge``: 12 -> 22 of 50) and moves the
+#: rest within noise (the nine blind teachers 184 -> 189 of 450, this project's four 172 ->
+#: 179 of 200)
+MOVEMENT_STYLES: dict[str, tuple] = {
+    "style_names": (*REST_STYLES["style_names"], "shaper, judges each movement"),
+    "style_weights": (*REST_STYLES["style_weights"], (0.6, 0.8, 0.9, 0.95)),
+    "style_dwell": (0.95,) * 7,
+    "style_progress_ref": ("best",) * 6 + ("at rest",),
+    "style_arrival": ("passing",) * 3 + ("at rest",) * 4,
+    "style_prior": (0.275, 0.125, 0.1, 0.1375, 0.125, 0.1, 0.1375),
 }
 
 
