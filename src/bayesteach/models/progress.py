@@ -999,9 +999,9 @@ REST_STYLES: dict[str, tuple] = {
 #: seventh style, a shaper who judges each movement once it has ended (progress and the
 #: target at rest; half of the at-rest shaper's prior), for ``ProgressParams(
 #: **MOVEMENT_STYLES)``. Not the default: measured (section 7), it helps the blind teacher
-#: who judges movements (teaching/blind.py ``ChunkJudge``: 12 -> 22 of 50) and moves the
-#: rest within noise (the nine blind teachers 184 -> 189 of 450, this project's four 172 ->
-#: 179 of 200)
+#: who judges movements (teaching/blind.py ``ChunkJudge``: 12 -> 27 of 50), costs the
+#: methodical engineer (blind2.py: 35 -> 24) and in sum is within noise (the nine blind
+#: teachers 184 -> 189 of 450, this project's four 172 -> 179 of 200)
 MOVEMENT_STYLES: dict[str, tuple] = {
     "style_names": (*REST_STYLES["style_names"], "shaper, judges each movement"),
     "style_weights": (*REST_STYLES["style_weights"], (0.6, 0.8, 0.9, 0.95)),
