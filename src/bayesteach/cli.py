@@ -527,12 +527,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 from .camera.cli import register as _register_track  # noqa: E402
+from .compare import register as _register_compare  # noqa: E402
 from .evaluation import register as _register_evaluate  # noqa: E402
 from .web.cli import register as _register_serve  # noqa: E402
 
 #: other subpackages add their commands here (``register(subparsers)``)
 _EXTRA_COMMANDS: list[Callable[[Any], None]] = [_register_serve, _register_evaluate,
-                                                 _register_track]
+                                                 _register_compare, _register_track]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
