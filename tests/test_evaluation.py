@@ -230,7 +230,7 @@ def test_report_from_records(tmp_path):
     assert math.isfinite(result["rows"][0]["median_signals_to_learn"])
     # breakdown: episode 0 is a Mov = 0 task; paired: tamer vs bayes on the same 3 episodes
     assert "| bayes:woodward2009 | shaping | 100 % (n = 1) | 100 % (n = 2) |" in text
-    assert "| shaping | bayes:woodward2009 | tamer | 3 | 0 | 0 | 3 | 3 | 3 | 0 | 0 |" in text
+    assert "| shaping | bayes:woodward2009 | tamer | 3 | 0 | 0 | 1 | 3 | 3 | 3 | 0 | 0 |" in text
     # the by-teacher tables: success (pair rate); median signals to learn · teaching time
     assert "| shaping | 100 % (100 %) | 100 % (100 %) |" in text
     assert "| shaping | 3 · 50 s | 3 · 50 s |" in text
@@ -278,6 +278,7 @@ def test_paired_and_breakdown_by_hand():
             rec("x", 2, 1, True)]
     (row,) = paired(recs, ["t"], ["bayes", "x"])
     assert (row["both"], row["only_reference"], row["only_other"]) == (2, 0, 1)
+    assert row["p_value"] == pytest.approx(1.0)     # one episode changed: a coin toss
     # both learned in episodes 0 and 2: bayes 2 vs 5 (fewer), 4 vs 1 (more)
     assert row["both_learned"] == 2 and (row["reference_fewer"], row["reference_more"]) == (1, 1)
     assert row["median_signals_to_learn_reference"] == 3.0

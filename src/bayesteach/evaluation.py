@@ -721,10 +721,14 @@ def paired(records: Sequence[dict[str, Any]], teachers: Sequence[str], others: S
     """``reference`` against each other arm on the same episodes, per teacher.
 
     ``both`` / ``only_reference`` / ``only_other``: episodes that succeed with both, only
-    the reference, only the other. On the episodes where *both* learned (finite signals to
-    learn): their number, each one's median signals to learn there, and in how many the
-    reference needed fewer / more signals.
+    the reference, only the other, and ``p_value``, the exact two-sided sign test on the
+    last two (:func:`bayesteach.compare.sign_test_p`: how often a split at least that
+    uneven comes by chance when neither is better). On the episodes where *both* learned
+    (finite signals to learn): their number, each one's median signals to learn there, and
+    in how many the reference needed fewer / more signals.
     """
+    from .compare import sign_test_p
+
     rows = []
     for t in teachers:
         ref = {r["episode"]: r for r in records if r["algorithm"] == reference
@@ -738,11 +742,13 @@ def paired(records: Sequence[dict[str, Any]], teachers: Sequence[str], others: S
                     and oth[e]["signals_to_learn"] is not None]
             sr = [ref[e]["signals_to_learn"] for e in both]
             so = [oth[e]["signals_to_learn"] for e in both]
+            only_ref = sum(ref[e]["success"] and not oth[e]["success"] for e in eps)
+            only_oth = sum(oth[e]["success"] and not ref[e]["success"] for e in eps)
             rows.append({
                 "teacher": t, "reference": reference, "algorithm": a, "episodes": len(eps),
                 "both": sum(ref[e]["success"] and oth[e]["success"] for e in eps),
-                "only_reference": sum(ref[e]["success"] and not oth[e]["success"] for e in eps),
-                "only_other": sum(oth[e]["success"] and not ref[e]["success"] for e in eps),
+                "only_reference": only_ref, "only_other": only_oth,
+                "p_value": sign_test_p(only_ref, only_oth),
                 "both_learned": len(both),
                 "median_signals_to_learn_reference": _median(sr),
                 "median_signals_to_learn_other": _median(so),
@@ -953,14 +959,20 @@ def paired_table(rows: Sequence[dict[str, Any]]) -> str:
     if not rows:
         return "(no Bayesian learner in this run)"
     out = ["| teacher | Bayesian learner | vs | success: both | only the Bayesian learner | "
-           "only the other | both learned | median signals to learn there: Bayesian | "
-           "the other | Bayesian needed fewer | more |",
-           "|" + "|".join(["---"] * 11) + "|"]
+           "only the other | p (sign test) | both learned | median signals to learn there: "
+           "Bayesian | the other | Bayesian needed fewer | more |",
+           "|" + "|".join(["---"] * 12) + "|"]
     for r in rows:
         kind = "signals" if r["both_learned"] else ""
+        # an earlier run's JSON (--from-json) may have no p: computed from its counts
+        p = r.get("p_value")
+        if p is None:
+            from .compare import sign_test_p
+
+            p = sign_test_p(r["only_reference"], r["only_other"])
         out.append(
             f"| {r['teacher']} | {r['reference']} | {r['algorithm']} | {r['both']} | "
-            f"{r['only_reference']} | {r['only_other']} | {r['both_learned']} | "
+            f"{r['only_reference']} | {r['only_other']} | {p:.3g} | {r['both_learned']} | "
             f"{_fmt(r['median_signals_to_learn_reference'], kind)} | "
             f"{_fmt(r['median_signals_to_learn_other'], kind)} | "
             f"{r['reference_fewer']} | {r['reference_more']} |")
@@ -1155,7 +1167,10 @@ infer` (how each press was read).
 
 {paired_table(pair)}
 
-The same episodes (task, layout, teacher stream) for both. *Both learned*: episodes in which
+The same episodes (task, layout, teacher stream) for both. *p*: the exact two-sided sign test
+on the episodes only one of the two got right (how often a split at least that uneven comes
+by chance when neither is better; `bayesteach compare` pairs two runs the same way). *Both
+learned*: episodes in which
 both reached an answer that stayed right; on those, the median signals to learn of each and
 in how many episodes the Bayesian learner needed fewer or more presses.
 
