@@ -10,7 +10,9 @@ import pytest
 from bayesteach.cli import main as cli_main
 from bayesteach.compare import (
     FAILURES,
+    changed_episodes,
     compare_runs,
+    episodes_table,
     failure_class,
     load_run,
     report,
@@ -87,6 +89,24 @@ def test_pairs_by_arm_teacher_and_episode(tmp_path):
     assert "| bayes:progress | **all teachers** | 7 | 4 | 6 | +3 | -1 |" in text
 
 
+def test_the_episodes_that_changed_gained_first(tmp_path):
+    base = [_rec(0, True), _rec(1, False, learned=(1, 3, 300.0)), _rec(2, True),
+            _rec(3, False)]
+    new = [_rec(0, False, learned=(2, 2, 300.0)), _rec(1, True), _rec(2, True),
+           _rec(3, True)]
+    changed = changed_episodes(load_run(_write(tmp_path / "a.json", base), "BASE"),
+                               load_run(_write(tmp_path / "b.json", new), "NEW"))
+    assert [(r["change"], r["episode"]) for r in changed] == [
+        ("gained", 1), ("gained", 3), ("lost", 0)]
+    assert changed[0]["failure_base"] == "WRT" and changed[0]["failure_new"] is None
+    assert changed[2]["failure_new"] == "Mov"
+    text = episodes_table(changed)
+    assert "| gained | bayes:progress | shaping | 1 | (1, 2, 310 mm) | (1, 3, 300 mm) | " \
+        "(1, 2, 300 mm) |" in text
+    assert "| lost | bayes:progress | shaping | 0 | (1, 2, 310 mm) | (1, 2, 300 mm) | " \
+        "(2, 2, 300 mm) |" in text
+
+
 def test_one_arm_against_another(tmp_path):
     run = [_rec(e, e % 2 == 0, arm="bayes:progress") for e in range(4)] + \
         [_rec(e, True, arm="bayes:progress-rest") for e in range(4)]
@@ -153,6 +173,11 @@ def test_command_line_on_two_real_runs(tmp_path, capsys):
     assert rows[-1]["teacher"] == "all teachers" and rows[-1]["episodes"] == 2
     assert rows[-1]["gained"] == rows[-1]["lost"] == 0 and math.isclose(rows[-1]["p_value"], 1)
     assert rows[-1]["success_base"] == rows[-1]["success_new"]
+    # --episodes: nothing changed, an empty list (and the JSON says so)
+    assert cli_main(["compare", str(runs["a"]), str(runs["b"]), "--episodes",
+                     "--json", str(rows_path)]) == 0
+    assert "The episodes that changed outcome:" in capsys.readouterr().out
+    assert json.loads(rows_path.read_text())["changed"] == []
     assert cli_main(["compare", str(runs["a"]), str(runs["c"])]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("bayesteach compare: episode 0 of final-only has another task")

@@ -15,7 +15,8 @@ has: the paired episodes, the successes in each run, the episodes gained and los
 sign test's *p*, the (Mov, WRT) right in each, and why the others failed, in five classes
 (:func:`failure_class`): the wrong Mov, the wrong WRT, the separation 50-200 mm off, more
 than 200 mm off, no answer (or, with the pair right, no separation). A row ``all
-teachers`` per arm sums the teachers.
+teachers`` per arm sums the teachers. ``--episodes`` lists the episodes that changed
+outcome (:func:`changed_episodes`), the ones to rerun and look at.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from typing import Any
 
 from scipy.stats import binomtest
 
-__all__ = ["FAILURES", "compare_runs", "failure_class", "load_run", "report", "sign_test_p"]
+__all__ = ["FAILURES", "changed_episodes", "compare_runs", "episodes_table", "failure_class",
+           "load_run", "report", "sign_test_p"]
 
 #: why an episode failed (:func:`failure_class`), in report order
 FAILURES = ("Mov", "WRT", "separation 50-200 mm off", "separation > 200 mm off",
@@ -207,6 +209,51 @@ def _total(arm_b: str, arm_n: str, rows: list[dict[str, Any]]) -> dict[str, Any]
     return out
 
 
+def changed_episodes(base: dict[tuple[str, str, int], dict[str, Any]],
+                     new: dict[tuple[str, str, int], dict[str, Any]],
+                     arms: tuple[str, str] | None = None) -> list[dict[str, Any]]:
+    """The paired episodes that changed outcome, gained first, each with its truth and the
+    two answers: the ones to look at (``evaluate --episode N --sessions DIR`` reruns one as
+    the run had it)."""
+    out = []
+    for (arm, teacher, episode), b in base.items():
+        arm_n = arm if arms is None else arms[1]
+        if arms is not None and arm != arms[0]:
+            continue
+        n = new.get((arm_n, teacher, episode))
+        if n is None or n["success"] == b["success"]:
+            continue
+        out.append({"arm_base": arm, "arm_new": arm_n, "teacher": teacher,
+                    "episode": episode, "change": "gained" if n["success"] else "lost",
+                    "task": b["task"], "learned_base": b.get("learned"),
+                    "learned_new": n.get("learned"),
+                    "failure_base": failure_class(b), "failure_new": failure_class(n)})
+    out.sort(key=lambda r: (r["change"] != "gained", r["teacher"], r["episode"]))
+    return out
+
+
+def _answer(learned: dict[str, Any] | None) -> str:
+    if learned is None:
+        return "none"
+    d = learned.get("distance_mm")
+    return f"({learned['mov']}, {learned['wrt']}, " + \
+        ("no separation)" if d is None else f"{float(d):.0f} mm)")
+
+
+def episodes_table(changed: Sequence[dict[str, Any]]) -> str:
+    """:func:`changed_episodes` as Markdown."""
+    lines = ["| change | arm | teacher | episode | truth | base's answer | new answer |",
+             "|---|---|---|---:|---|---|---|"]
+    for r in changed:
+        arm = r["arm_base"] if r["arm_base"] == r["arm_new"] else \
+            f"{r['arm_base']} -> {r['arm_new']}"
+        t = r["task"]
+        lines.append(f"| {r['change']} | {arm} | {r['teacher']} | {r['episode']} | "
+                     f"({t['mov']}, {t['wrt']}, {float(t['distance_mm']):.0f} mm) | "
+                     f"{_answer(r['learned_base'])} | {_answer(r['learned_new'])} |")
+    return "\n".join(lines) + "\n"
+
+
 def report(rows: Sequence[dict[str, Any]], base: str, new: str) -> str:
     """The rows as Markdown: one table of outcomes, one of failure classes."""
     lines = [f"# Paired comparison: {base} (base) and {new} (new)", "",
@@ -252,7 +299,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="pair this arm of BASE with this arm of NEW (e.g. "
                         "bayes:progress,bayes:progress-rest; the two files may be the same); "
                         "default: every arm in both with itself")
-    p.add_argument("--json", dest="json_path", metavar="FILE", help="write the rows as JSON")
+    p.add_argument("--episodes", action="store_true",
+                   help="list the episodes that changed outcome (gained, then lost), with "
+                        "the truth and both answers")
+    p.add_argument("--json", dest="json_path", metavar="FILE",
+                   help="write the rows (and with --episodes the changed episodes) as JSON")
     p.add_argument("--report", metavar="FILE", help="write the Markdown report to FILE")
     p.set_defaults(func=cmd_compare)
     return p
@@ -270,10 +321,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for path in (args.json_path, args.report):   # a directory fails before the work
         if path is not None:
             output_target(path)
-    rows = compare_runs(load_run(args.base, "BASE"), load_run(args.new, "NEW"), arms)
+    base, new = load_run(args.base, "BASE"), load_run(args.new, "NEW")
+    rows = compare_runs(base, new, arms)
     text = report(rows, args.base, args.new)
+    payload: Any = rows
+    if args.episodes:
+        changed = changed_episodes(base, new, arms)
+        text += "\nThe episodes that changed outcome:\n\n" + episodes_table(changed)
+        payload = {"rows": rows, "changed": changed}
     if args.json_path:
-        write_output(args.json_path, json.dumps(rows, indent=1) + "\n")
+        write_output(args.json_path, json.dumps(payload, indent=1) + "\n")
     if args.report:
         write_output(args.report, text)
     print(text, end="")
