@@ -219,15 +219,37 @@ def test_repeated_presses_at_one_spot_are_not_the_robot_itself():
         assert abs(lt.distance_mm - sep) <= 50
 
 
+def test_the_separation_prior_is_flat_to_the_knee_then_falls_to_a_quarter():
+    """Section 2: P(separation) flat to 900 mm, then linear to 0.25 of that at 1600 mm, the
+    same for every pair; the habits' priors as they were."""
+    model = MODELS["progress"].for_balls(3)
+    p = np.exp(model.log_prior())
+    assert p.sum() == pytest.approx(1.0)
+    task = np.bincount(model.task_of, weights=p, minlength=model.n_tasks)
+    by_pair = task.reshape(model.n_pairs, -1)
+    np.testing.assert_allclose(by_pair, by_pair[:1].repeat(model.n_pairs, axis=0), rtol=1e-12)
+    s, row = model.separations, by_pair[0] / by_pair[0, 0]
+    np.testing.assert_allclose(row[s <= 900.0], 1.0, rtol=1e-12)
+    assert row[s == 1250.0][0] == pytest.approx(1 - 0.75 * 0.5)
+    assert row[s == 1600.0][0] == pytest.approx(0.25)
+    habits = p.reshape(model.n_tasks, *model.habit_shape).sum(axis=0)
+    np.testing.assert_allclose(habits.sum(axis=(1, 2, 3)), model.params.silence_prior)
+    with pytest.raises(ValueError, match="sep_far_prior"):
+        ProgressParams(sep_far_prior=1.5)
+    with pytest.raises(ValueError, match="sep_knee_mm"):
+        ProgressParams(sep_knee_mm=2000.0)
+
+
 def test_learned_task_is_the_best_50mm_window():
     model = small_model()
     post = ENGINES["collapsed"](model, snap(300.0, 500.0, 0.0)).posterior()
     lt = model.learned_task(post)
     assert not lt.confident and 0 < lt.probability < 1
-    # a flat belief: some full window of five grid values, its mean a grid value
+    # the prior's belief, flat to the knee: some full window of five grid values there, its
+    # mean a grid value
     seps = model.separations
-    assert seps[2] <= lt.distance_mm <= seps[-3]
-    assert (lt.distance_mm - seps[0]) % model.params.sep_step_mm == pytest.approx(0.0)
+    assert seps[2] <= lt.distance_mm <= model.params.sep_knee_mm
+    assert np.min(np.abs(seps - lt.distance_mm)) < 1e-9
 
 
 def test_value_labels_and_describe():
@@ -536,9 +558,10 @@ def test_a_teacher_who_judges_each_movement_rewards_its_progress_once_it_ends():
     first still state after motion, the new ground since the last press or stop, a point
     occasion of size gain / progress_mm up to 1; nothing while it moves, nothing for a
     movement that ends no better, and only the "at rest" progress style rewards it."""
-    from bayesteach.models.progress import MOVEMENT_STYLES, PROGRESS, STOP_PROGRESS
+    from bayesteach.models.progress import PROGRESS, REST_STYLES, STOP_PROGRESS
 
-    model = Progress(ProgressParams(**MOVEMENT_STYLES))
+    model = MODELS["progress-rest"].for_balls(3)
+    assert model.params.style_progress_ref == REST_STYLES["style_progress_ref"]
     pm = model.params.progress_mm
     task = int(np.flatnonzero((model.mov_t == 1) & (model.wrt_t == 2)
                               & (model.sep_t == 300.0))[0])
@@ -561,10 +584,9 @@ def test_a_teacher_who_judges_each_movement_rewards_its_progress_once_it_ends():
     assert (model._c[:, judged, STOP_PROGRESS] > 0).all()
     assert not model._c[:, judged, PROGRESS].any()
     assert not model._c[:, ~judged, STOP_PROGRESS].any()
-    # the registered models have no such style
-    for name in MODELS:
-        if name.startswith("progress"):
-            assert not MODELS[name].for_balls(3)._c[..., STOP_PROGRESS].any()
+    # the progress model's own styles (and the moment option's) have no such style
+    for name in ("progress", "progress-moment"):
+        assert not MODELS[name].for_balls(3)._c[..., STOP_PROGRESS].any()
 
 
 def test_the_robot_is_at_rest_when_the_free_balls_keep_their_distance_and_bearing():

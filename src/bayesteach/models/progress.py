@@ -29,7 +29,7 @@ from ..snapshot import Snapshot
 from .base import LearnedTask, describe_task
 
 __all__ = ["Progress", "ProgressMoment", "ProgressRest", "ProgressParams", "Occasions", "KINDS",
-           "TYPE_NAMES", "MOMENT_STYLES", "MOVEMENT_STYLES", "REST_STYLES"]
+           "TYPE_NAMES", "MOMENT_STYLES", "REST_STYLES"]
 
 #: what a press can reward (section 3); the press types add mistake and repeat (section 4)
 KINDS = ("facing", "progress", "capture", "target")
@@ -72,10 +72,16 @@ class ProgressParams:
     # section 2: the grids of the hidden variables and their priors
     sep_min_mm: float = 150.0
     sep_max_mm: float = 1600.0
+    #: the prior on the separation (section 2): flat over the range the tasks are taught in
+    #: (to sep_knee_mm), then falling linearly to sep_far_prior times that at sep_max_mm: a
+    #: farther target stays learnable, and a far reference ball no longer explains a session
+    #: as well as the near one (approaching one ball is receding from another)
+    sep_knee_mm: float = 900.0
+    sep_far_prior: float = 0.25
     sep_step_mm: float = 25.0
     silence: tuple[float, ...] = (0.15, 0.4, 0.7)
     silence_prior: tuple[float, ...] = (0.35, 0.4, 0.25)
-    mistakes_per_s: tuple[float, ...] = (0.005, 0.02, 0.06)
+    mistakes_per_s: tuple[float, ...] = (0.003, 0.01, 0.03)
     mistakes_prior: tuple[float, ...] = (0.3, 0.4, 0.3)
     style_names: tuple[str, ...] = ("shaper", "steps", "goal")
     #: per style, the weight w of each occasion kind (facing, progress, capture, target: the
@@ -164,6 +170,11 @@ class ProgressParams:
                 raise ValueError(f"{f.name} must be a positive finite number, got {v!r}")
         if not self.sep_min_mm < self.sep_max_mm:
             raise ValueError("need sep_min_mm < sep_max_mm")
+        if not self.sep_min_mm <= self.sep_knee_mm <= self.sep_max_mm:
+            raise ValueError(f"sep_knee_mm must be in [sep_min_mm, sep_max_mm] = "
+                             f"[{self.sep_min_mm}, {self.sep_max_mm}], got {self.sep_knee_mm}")
+        if not self.sep_far_prior <= 1.0:
+            raise ValueError(f"sep_far_prior must be in (0, 1], got {self.sep_far_prior}")
         if not self.delay_min_s < self.delay_max_s:
             raise ValueError("need delay_min_s < delay_max_s")
         if not 0 < self.face_window_deg <= 180:
@@ -405,7 +416,10 @@ class Progress:
     # ---- prior (section 2) ----------------------------------------------------------------
     def _make_log_prior(self) -> np.ndarray:
         p = self.params
-        parts = [np.full(self.n_tasks, 1.0 / self.n_tasks), np.asarray(p.silence_prior),
+        knee, top = p.sep_knee_mm, p.sep_max_mm
+        far = np.clip((self.sep_t - knee) / max(top - knee, 1e-9), 0.0, 1.0)
+        task = 1.0 - (1.0 - p.sep_far_prior) * far
+        parts = [task / task.sum(), np.asarray(p.silence_prior),
                  np.asarray(p.mistakes_prior), np.asarray(p.style_prior),
                  np.asarray(p.delay_prior)]
         prior = parts[0]
@@ -979,32 +993,21 @@ def _same_tasks(behaviours: Sequence[Any]) -> list[list[int]]:
     return list(groups.values())
 
 
-#: docs/progress-model.md section 3, "target, at rest": each of the three styles also as a
-#: teacher who rewards the target once the robot has stopped there, not as it passes (6
-#: styles, prior half and half), for ``ProgressParams(**REST_STYLES)`` or the model
-#: ``progress-rest``, the default model (``models.DEFAULT_MODEL``): measured, it helps the six
-#: teachers written blind to the model (teaching/blind.py, blind2.py: 98 -> 131 of 300) and
-#: costs the project's own teachers, who reward the arrival (369 -> 333 of 400, section 7)
+#: docs/progress-model.md section 3, "target, at rest" and "progress, judged at rest": each
+#: of the three styles also as a teacher who rewards the target once the robot has stopped
+#: there, not as it passes, and a seventh, a shaper who judges each movement once it has
+#: ended (progress and the target at rest; half of the at-rest shaper's prior), for
+#: ``ProgressParams(**REST_STYLES)`` or the model ``progress-rest``, the default model
+#: (``models.DEFAULT_MODEL``). Measured: the at-rest target helps the teachers written blind
+#: to the model (teaching/blind.py, blind2.py: 98 -> 131 of 300) and costs the project's own
+#: teachers, who reward the arrival (369 -> 333 of 400, section 7); the seventh style, with
+#: the mistakes grid and the separation prior of section 2, 356 -> 397 of 650 paired
+#: episodes (section 7, 2026-12-21)
 REST_STYLES: dict[str, tuple] = {
     "style_names": ("shaper", "steps", "goal", "shaper, at rest", "steps, at rest",
-                    "goal, at rest"),
-    "style_weights": ((0.6, 0.8, 0.9, 0.95), (0.0, 0.0, 0.9, 0.95), (0.0, 0.0, 0.0, 0.95)) * 2,
-    "style_dwell": (0.95,) * 6,
-    "style_progress_ref": ("best",) * 6,
-    "style_arrival": ("passing",) * 3 + ("at rest",) * 3,
-    "style_prior": (0.275, 0.125, 0.1, 0.275, 0.125, 0.1),
-}
-
-#: docs/progress-model.md section 3, "progress, judged at rest": :data:`REST_STYLES` and a
-#: seventh style, a shaper who judges each movement once it has ended (progress and the
-#: target at rest; half of the at-rest shaper's prior), for ``ProgressParams(
-#: **MOVEMENT_STYLES)``. Not the default: measured (section 7), it helps the blind teacher
-#: who judges movements (teaching/blind.py ``ChunkJudge``: 12 -> 27 of 50), costs the
-#: methodical engineer (blind2.py: 35 -> 24) and in sum is within noise (the nine blind
-#: teachers 184 -> 189 of 450, this project's four 172 -> 179 of 200)
-MOVEMENT_STYLES: dict[str, tuple] = {
-    "style_names": (*REST_STYLES["style_names"], "shaper, judges each movement"),
-    "style_weights": (*REST_STYLES["style_weights"], (0.6, 0.8, 0.9, 0.95)),
+                    "goal, at rest", "shaper, judges each movement"),
+    "style_weights": ((0.6, 0.8, 0.9, 0.95), (0.0, 0.0, 0.9, 0.95), (0.0, 0.0, 0.0, 0.95)) * 2
+    + ((0.6, 0.8, 0.9, 0.95),),
     "style_dwell": (0.95,) * 7,
     "style_progress_ref": ("best",) * 6 + ("at rest",),
     "style_arrival": ("passing",) * 3 + ("at rest",) * 4,
