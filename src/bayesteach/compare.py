@@ -52,13 +52,10 @@ def load_run(path: str | Path, what: str) -> dict[tuple[str, str, int], dict[str
     OSError
         The file cannot be read.
     """
+    from .evaluation import _json_file
+
     where = f"{what} {path}"
-    try:
-        data = json.loads(Path(path).read_bytes())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{where}: not a JSON file ({exc})") from None
-    except RecursionError:
-        raise ValueError(f"{where}: JSON nested too deeply") from None
+    data = _json_file(str(path), what)
     if not isinstance(data, dict) or not isinstance(data.get("episodes"), list):
         raise ValueError(f"{where}: not an 'evaluate --json' file (expected an object with "
                          "'episodes')")
