@@ -1030,8 +1030,9 @@ class _StyleOption(Progress):
 
 class ProgressRest(_StyleOption):
     """The ``progress-rest`` model, the default: ``progress`` whose teacher may reward the
-    target once the robot has come to rest there instead of as it gets there
-    (:data:`REST_STYLES`; docs/progress-model.md, sections 3 and 7).
+    target once the robot has come to rest there instead of as it gets there, and may judge
+    each movement once it has ended (:data:`REST_STYLES`; docs/progress-model.md, sections 3
+    and 7).
 
     Parameters
     ----------
