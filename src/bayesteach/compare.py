@@ -229,6 +229,12 @@ def changed_episodes(base: dict[tuple[str, str, int], dict[str, Any]],
     return out
 
 
+def _arm_label(row: dict[str, Any]) -> str:
+    """The arm of a row as the tables show it: one name, or ``base -> new`` (``--arms``)."""
+    a, b = row["arm_base"], row["arm_new"]
+    return a if a == b else f"{a} -> {b}"
+
+
 def _answer(learned: dict[str, Any] | None) -> str:
     if learned is None:
         return "none"
@@ -242,8 +248,7 @@ def episodes_table(changed: Sequence[dict[str, Any]]) -> str:
     lines = ["| change | arm | teacher | episode | truth | base's answer | new answer |",
              "|---|---|---|---:|---|---|---|"]
     for r in changed:
-        arm = r["arm_base"] if r["arm_base"] == r["arm_new"] else \
-            f"{r['arm_base']} -> {r['arm_new']}"
+        arm = _arm_label(r)
         t = r["task"]
         lines.append(f"| {r['change']} | {arm} | {r['teacher']} | {r['episode']} | "
                      f"({t['mov']}, {t['wrt']}, {float(t['distance_mm']):.0f} mm) | "
@@ -261,8 +266,7 @@ def report(rows: Sequence[dict[str, Any]], base: str, new: str) -> str:
              "(Mov, WRT) right: base | new |",
              "|" + "|".join(["---"] * 2 + ["---:"] * 8) + "|"]
     for r in rows:
-        arm = r["arm_base"] if r["arm_base"] == r["arm_new"] else \
-            f"{r['arm_base']} -> {r['arm_new']}"
+        arm = _arm_label(r)
         bold = "**" if r["teacher"] == "all teachers" else ""
         lines.append(
             f"| {arm} | {bold}{r['teacher']}{bold} | {r['episodes']} | {r['success_base']} | "
@@ -274,8 +278,7 @@ def report(rows: Sequence[dict[str, Any]], base: str, new: str) -> str:
               "| arm | teacher | " + " | ".join(FAILURES) + " |",
               "|" + "|".join(["---"] * 2 + ["---:"] * len(FAILURES)) + "|"]
     for r in rows:
-        arm = r["arm_base"] if r["arm_base"] == r["arm_new"] else \
-            f"{r['arm_base']} -> {r['arm_new']}"
+        arm = _arm_label(r)
         cells = " | ".join(f"{r['failures_base'][c]} / {r['failures_new'][c]}"
                            for c in FAILURES)
         lines.append(f"| {arm} | {r['teacher']} | {cells} |")
