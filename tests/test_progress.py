@@ -553,6 +553,42 @@ def test_coming_to_rest_at_the_target_is_its_own_arrival():
     assert (model._c[:, ~rest, ARRIVE] > 0).all() and not model._c[:, ~rest, SETTLE].any()
 
 
+@pytest.mark.parametrize("lag", [0.4, 0.0])
+def test_what_is_judged_at_rest_is_seen_once_the_robot_has_stayed_still(lag):
+    """[choice] A person must see the robot stay still before judging that its movement has
+    ended: the at-rest target (and progress judged at rest) is seen ``rest_seen_s`` after the
+    first still state, and the reaction delay starts then. By hand: ball 1 carried in to
+    520 mm from ball 2 and stopped; a press 1.6 s in, under "the target at rest" only."""
+    from bayesteach.models.progress import REST_STYLES
+
+    params = ProgressParams(**{**REST_STYLES, "style_dwell": (0.0,) * 7}, rest_seen_s=lag)
+    model = Progress(params)
+
+    def at(t: float, s: float) -> StateEvent:
+        return StateEvent(t, Snapshot(np.array([s + 98.0, 0.0, math.pi]),
+                                      np.array([[s, 0.0], [0.0, 0.0], [0.0, 2000.0]]), 1))
+
+    states = [at(0.2 * k, s) for k, s in enumerate([600.0, 560.0, 520.0, 520.0, 520.0,
+                                                   520.0, 520.0, 520.0, 520.0])]
+    eng = ENGINES["collapsed"](model, states[0].snapshot)
+    for ev in states:
+        eng.watch(ev)
+    step = model.prepare(eng.context, SignalEvent(1.6, "reward", states[-1].snapshot))
+    sv = model.static_values
+    style = list(params.style_names).index("goal, at rest")
+    rows = np.flatnonzero((sv[:, 0] == 1) & (sv[:, 1] == 2) & (sv[:, 2] == 500.0)
+                          & (sv[:, 5] == style))
+    assert rows.size
+    # first still state at t = 0.6 (520 -> 520), seen half-way (0.5 s) plus the lag; the
+    # stop 20 mm from the target is inside half of the thresholds (0, 40] mm
+    mu = sv[rows, 3] / 100.0                     # (the static values are integers:
+    slow = sv[rows, 6] == 900                     # silence in %, delay medians in ms)
+    c = -np.log1p(-(1.0 - mu) * 0.95)
+    f = model.delay_pdf(np.array(1.6 - 0.5 - lag))[slow.astype(int)]
+    got = step.open[rows, TYPE_NAMES.index("target")]
+    np.testing.assert_allclose(got, np.log(c * 0.5 * f), rtol=1e-12)
+
+
 def test_a_teacher_who_judges_each_movement_rewards_its_progress_once_it_ends():
     """[choice] Progress as a teacher who judges a movement once it has ended sees it: at the
     first still state after motion, the new ground since the last press or stop, a point

@@ -42,6 +42,8 @@ MISTAKE, REPEAT = 0, 5
 #: a movement when it ends sees it) and the progress of a movement as such a teacher sees it
 #: when the movement ends (``STOP_PROGRESS``)
 FACING, PROGRESS, CAPTURE, ARRIVE, DWELL, RECENT, SETTLE, STOP_PROGRESS = range(8)
+#: the columns judged once the robot has come to rest (seen ``rest_seen_s`` later)
+AT_REST_OCC = [SETTLE, STOP_PROGRESS]
 N_OCC = 8
 POINT = np.array([False, False, True, True, False, False, True, True])
 KIND_OF_OCC = np.array([0, 1, 2, 3, 3, 1, 3, 1])  # occasion column -> index into KINDS
@@ -124,6 +126,10 @@ class ProgressParams:
     #: this long in motion within a visit to the target, and coming to rest there again is a
     #: new occasion (a movement that ends at the target)
     rest_rearm_s: float = 1.0
+    #: [choice] what is judged at rest (the target at rest, progress judged at rest) is seen
+    #: this much after the first still state: a person must see the robot stay still before
+    #: judging that its movement has ended, and their reaction delay starts then (section 3)
+    rest_seen_s: float = 0.4
     # section 4: a press this soon after the previous counted one is the same press
     double_tap_s: float = 0.5
     # section 5: confidence
@@ -166,7 +172,10 @@ class ProgressParams:
                 raise ValueError(f"each style_weights row needs {len(KINDS)} weights {KINDS}")
         for f in fields(self):
             v = getattr(self, f.name)
-            if isinstance(v, float) and not (math.isfinite(v) and v > 0):
+            if f.name == "rest_seen_s":
+                if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                    raise ValueError(f"rest_seen_s must be a finite number >= 0, got {v!r}")
+            elif isinstance(v, float) and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{f.name} must be a positive finite number, got {v!r}")
         if not self.sep_min_mm < self.sep_max_mm:
             raise ValueError("need sep_min_mm < sep_max_mm")
@@ -650,7 +659,7 @@ class Progress:
         # [choice] what is seen at this state happened somewhere since the last one: on
         # average half-way, which is when the teacher's reaction delay starts
         t_occ = t if context.t is None else 0.5 * (context.t + t)
-        found = Occasions.of(t_occ, occ)
+        found = self._seen(t_occ, occ)
         if context.t is not None:
             # the rate over (t0, t]: earlier occasions, and the new ones from t_occ on (zero
             # at the recording rate, where t - t_occ is below the shortest delay)
@@ -659,6 +668,17 @@ class Progress:
                               - self.delay_cdf(np.maximum(t0, seen.t) - seen.t))
             log_f = -self._integral(cdf, t - t0)
         return WatchStep(log_f=log_f, t=t, features=f, memory=mem, found=found)
+
+    def _seen(self, t_occ: float, occ: np.ndarray) -> Occasions:
+        """The occasions of one state event, seen at ``t_occ``; those judged at rest
+        ``rest_seen_s`` later (section 3)."""
+        lag = self.params.rest_seen_s
+        if lag <= 0.0 or not occ[:, AT_REST_OCC].any():
+            return Occasions.of(t_occ, occ)
+        now, later = occ.copy(), np.zeros_like(occ)
+        now[:, AT_REST_OCC] = 0.0
+        later[:, AT_REST_OCC] = occ[:, AT_REST_OCC]
+        return Occasions(np.array([t_occ, t_occ + lag]), np.stack([now, later]))
 
     def log_watch(self, step: WatchStep, static: np.ndarray, key: np.ndarray) -> np.ndarray:
         log_f = step.log_f
@@ -887,6 +907,15 @@ class Progress:
                 t_prev[:k] = t_i
             # what the frames raise, each step by its delay mass: (C, D, steps) @ (C, steps,
             # NT * O); the steps after a forecast's end hold no occasions
+            lag = self.params.rest_seen_s
+            if lag > 0.0:       # what is judged at rest is seen rest_seen_s later
+                rest = occ[..., AT_REST_OCC]
+                occ[..., AT_REST_OCC] = 0.0
+                later = window(t_mid + lag, t_end[order]).transpose(0, 2, 1) \
+                    @ rest.reshape(n, steps, -1)
+                later = later.reshape(n, n_delay, n_tasks, len(AT_REST_OCC))
+                for j, col in enumerate(AT_REST_OCC):
+                    mass[order, :, :, col] += later[..., j]
             raised = window(t_mid, t_end[order]).transpose(0, 2, 1) \
                 @ occ.reshape(n, steps, -1)
             mass[order] += raised.reshape(n, n_delay, n_tasks, N_OCC)
