@@ -788,7 +788,7 @@ def test_waiting_at_a_separation_asks_whether_it_is_the_target():
 def _silence_one_at_a_time(model, context, frames, tail_s=2.0, tasks=None):
     """The forecast silence by its definition: one forecast, state by state (unbatched
     features, occasions collected in time order, then summed with their delay mass)."""
-    from bayesteach.models.progress import Features, Occasions
+    from bayesteach.models.progress import AT_REST_OCC, Features, Occasions
 
     t0 = context.t
     t_end = frames[-1][0] + tail_s
@@ -800,7 +800,11 @@ def _silence_one_at_a_time(model, context, frames, tail_s=2.0, tasks=None):
         f = Features.of(s)
         mem, occ = model.detect(mem, f, t, t - t_prev, tasks,
                                 moving=model.moving(prev, f, t - t_prev))
-        recent = recent.plus(Occasions.of(0.5 * (t_prev + t), occ))
+        # what is judged at rest is seen rest_seen_s later (section 3), the rest half-way
+        rest = np.isin(np.arange(occ.shape[-1]), AT_REST_OCC)
+        recent = recent.plus(Occasions.of(0.5 * (t_prev + t), np.where(rest, 0.0, occ)))
+        recent = recent.plus(Occasions.of(0.5 * (t_prev + t) + model.params.rest_seen_s,
+                                          np.where(rest, occ, 0.0)))
         t_prev, prev = t, f
     mass = model._rates(recent, model.delay_cdf(t_end - recent.t) - model.delay_cdf(t0 - recent.t))
     log_sil = -model._integral(mass, t_end - t0)
@@ -812,15 +816,17 @@ def _silence_one_at_a_time(model, context, frames, tail_s=2.0, tasks=None):
     return out.ravel()
 
 
+@pytest.mark.parametrize("name", ["progress", "progress-rest"])
 @pytest.mark.parametrize("held", [0, 1])
-def test_batched_forecasts_match_one_at_a_time(held):
+def test_batched_forecasts_match_one_at_a_time(held, name):
     """Every candidate of a decision, scored together, gets the silence it gets alone (the
-    selector's batch), for all tasks and for the relevant ones; ragged lengths included."""
+    selector's batch), for all tasks and for the relevant ones; ragged lengths included;
+    with the default's occasions judged at rest, seen ``rest_seen_s`` late, too."""
     from bayesteach.models.progress import Features
     from bayesteach.models.progress_acts import behaviours
     from bayesteach.world.physics import WorldParams
 
-    model = MODELS["progress"].for_balls(3)
+    model = MODELS[name].for_balls(3)
     balls = np.array([[800.0, 800.0], [1500.0, 1800.0], [2300.0, 1100.0]])
     events, t = [], 0.0
     for i in range(25):              # the robot drives toward ball 1 (and takes it)
