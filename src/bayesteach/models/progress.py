@@ -404,6 +404,9 @@ class Progress:
         rate = (1.0 - mu) * w
         self._c = np.where(POINT, -np.log1p(-np.where(POINT, rate, 0.0)), rate)  # (MU, STY, O)
         self._eps = np.asarray(p.mistakes_per_s)                        # (EPS,)
+        #: the lag of what is judged at rest, where some style weighs it (else nothing to
+        #: shift: ``progress``'s own styles reward nothing at rest)
+        self._rest_lag = p.rest_seen_s if self._c[..., AT_REST_OCC].any() else 0.0
         lo = self._lognorm_cdf(np.float64(p.delay_min_s))
         hi = self._lognorm_cdf(np.float64(p.delay_max_s))
         self._cdf_lo, self._cdf_mass = lo, hi - lo                      # (D,)
@@ -672,7 +675,7 @@ class Progress:
     def _seen(self, t_occ: float, occ: np.ndarray) -> Occasions:
         """The occasions of one state event, seen at ``t_occ``; those judged at rest
         ``rest_seen_s`` later (section 3)."""
-        lag = self.params.rest_seen_s
+        lag = self._rest_lag
         if lag <= 0.0 or not occ[:, AT_REST_OCC].any():
             return Occasions.of(t_occ, occ)
         now, later = occ.copy(), np.zeros_like(occ)
@@ -907,8 +910,8 @@ class Progress:
                 t_prev[:k] = t_i
             # what the frames raise, each step by its delay mass: (C, D, steps) @ (C, steps,
             # NT * O); the steps after a forecast's end hold no occasions
-            lag = self.params.rest_seen_s
-            if lag > 0.0:       # what is judged at rest is seen rest_seen_s later
+            lag = self._rest_lag
+            if lag > 0.0 and occ[..., AT_REST_OCC].any():   # seen rest_seen_s later
                 rest = occ[..., AT_REST_OCC]
                 occ[..., AT_REST_OCC] = 0.0
                 later = window(t_mid + lag, t_end[order]).transpose(0, 2, 1) \
