@@ -252,6 +252,24 @@ def test_learned_task_is_the_best_50mm_window():
     assert np.min(np.abs(seps - lt.distance_mm)) < 1e-9
 
 
+def test_a_tie_between_separations_is_broken_the_same_way_whatever_the_rounding():
+    """Two separations either side of the ball fit a session exactly alike (the occasions
+    depend on |s - sep|): the learned one must not hang on the last bit of a sum."""
+    model = small_model()
+    seps = model.separations
+    p = np.where(np.isin(seps, [300.0, 700.0]), 1.0, 1e-6)
+    low = np.flatnonzero(seps == 300.0)[0]
+    for eps in (0.0, 4e-16, -4e-16):
+        q = p.copy()
+        q[seps == 700.0] *= 1.0 + eps        # what another order of summation gives
+        d, _ = model._best_window(q)
+        assert abs(d - 300.0) < 1.0, (eps, d)
+    q = p.copy()
+    q[seps == 700.0] *= 1.0 + 1e-6            # a real difference still wins
+    assert abs(model._best_window(q)[0] - 700.0) < 1.0
+    assert low < np.flatnonzero(seps == 700.0)[0]
+
+
 def test_value_labels_and_describe():
     model = Progress.for_balls(3)
     assert model.value_label("mov", 0) == "the robot itself"

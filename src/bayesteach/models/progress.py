@@ -755,7 +755,7 @@ class Progress:
         pair_p = pt.sum(axis=1)
         # the most probable pair (what the bars show), then its best separation window; the
         # joint argmax would name a less probable pair whose separation happens to be sharper
-        best = int(np.argmax(pair_p))
+        best = _first_max(pair_p)
         d, in_window = self._best_window(pt[best])
         others = np.delete(pair_p, best)
         runner = float(others.max()) if others.size else 0.0
@@ -776,7 +776,7 @@ class Progress:
         c = np.concatenate([[0.0], np.cumsum(p_sep)])
         lo = np.clip(np.arange(n) - half, 0, n)
         hi = np.clip(np.arange(n) + half + 1, 0, n)
-        j = int(np.argmax(c[hi] - c[lo]))
+        j = _first_max(c[hi] - c[lo])
         w = p_sep[lo[j]:hi[j]]
         d = float(w @ self.separations[lo[j]:hi[j]] / w.sum()) if w.sum() > 0 else \
             float(self.separations[j])
@@ -1014,6 +1014,19 @@ class Progress:
             raise ValueError(
                 f"the model has {self.n_balls} balls but the snapshot has {snap.n_balls}")
         return snap
+
+
+def _first_max(x: np.ndarray, rtol: float = 1e-9) -> int:
+    """The first index whose value is the maximum to within ``rtol`` (relative).
+
+    [choice] Ties are common and exact in the model: the occasions depend on ``|s - sep|``,
+    so two separations equally far either side of where the ball is fit a session equally,
+    and before any press every pair does. ``argmax`` would break such a tie by the last
+    bits of rounding, which change with the order of a sum (another NumPy build, or a
+    normalisation done at another time), and so would the robot's next move; this breaks
+    it the same way every time: the smaller separation, the first pair."""
+    top = float(np.max(x))
+    return int(np.flatnonzero(x >= top - rtol * abs(top))[0])
 
 
 def _same_tasks(behaviours: Sequence[Any]) -> list[list[int]]:
