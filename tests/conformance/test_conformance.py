@@ -11,7 +11,7 @@ import pytest
 from bayesteach.inference import ENGINES
 from bayesteach.models import MODELS
 from bayesteach.replay import infer_session, make_model
-from bayesteach.session import read_session, write_session
+from bayesteach.session import StateEvent, read_session, write_session
 from bayesteach.teaching import TEACHERS, Task, simulate
 from bayesteach.teaching.loop import LoopParams
 from bayesteach.testing import (
@@ -249,6 +249,30 @@ def test_live_posterior_equals_replay_bit_for_bit(model_name, tmp_path):
     write_session(result.session, path)
     from_file = infer_session(read_session(path), model_name)
     _assert_same_posterior(loop.engine.posterior(), from_file.posterior)
+
+
+@pytest.mark.parametrize("model_name", sorted(MODELS))
+def test_reading_the_posterior_does_not_change_what_the_engine_holds(model_name):
+    """The collapsed engine normalises a watched table lazily; a reader gets it normalised
+    without the engine changing, so an engine read after every observation and one never
+    read hold the same numbers, bit for bit, at every signal."""
+    result, _ = simulated(model_name)
+    model = make_model(model_name, len(result.session.header.balls))
+    read, unread = (ENGINES["collapsed"](model, result.session.start) for _ in range(2))
+    seen = 0
+    for ev in result.session.events:
+        kind = "state" if isinstance(ev, StateEvent) else getattr(ev, "kind", None)
+        for eng in (read, unread):
+            if kind == "state":
+                eng.watch(ev)
+            elif kind == "reward":
+                eng.update(ev)
+        read.posterior()
+        if kind == "reward":
+            seen += 1
+            _assert_same_posterior(read.posterior(), unread.posterior())
+    assert seen >= 1
+    _assert_same_posterior(read.posterior(), unread.posterior())
 
 
 def test_web_session_posterior_equals_replay_bit_for_bit():

@@ -288,7 +288,7 @@ class KeyBlindWatchEngine(CollapsedEngine):
         new = self._log_w + f
         lse = float(np.logaddexp.reduce(new.ravel()))
         new = new - lse
-        return (new, live), lse
+        return (new, live, True), lse
 
 
 class LeakyRejectEngine(CollapsedEngine):

@@ -71,7 +71,8 @@ class Engine(ABC):
         proposal, log_norm = self._propose_watch(step)
         self._commit_watch(proposal)
         self.model.accept_watch(self.context, step)
-        self.log_evidence += log_norm
+        if log_norm:        # 0: none, or an engine that adds it when it next normalises
+            self.log_evidence += log_norm
 
     def _propose_watch(self, step: Any) -> tuple[Any, float]:
         raise NotImplementedError(f"engine {self.name!r} cannot take trajectory evidence")

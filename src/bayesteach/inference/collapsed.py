@@ -109,6 +109,8 @@ class CollapsedEngine(Engine):
         self.memory_cap_bytes = memory_cap_bytes
         self.keep_type_history = keep_type_history
         self.prune_nats = None if prune_nats is None else float(prune_nats)
+        self._unnormalised = False      # watches reweighted the table since it was normalised
+        self._normalised_view: tuple[np.ndarray, float] | None = None
         super().__init__(model, start)
         n_s = model.static_values.shape[0]
         self._live = np.arange(n_s)                                   # statics still possible
@@ -208,6 +210,8 @@ class CollapsedEngine(Engine):
         self._open[m].fill(-np.inf)
         self._open[m][self._live] = open_f
         self._log_w, self._live, self._latest = new, new_live, latest
+        self._unnormalised = False      # the update normalised what watches had reweighted
+        self._normalised_view = None
         self._keys = new_keys
         self._latest_stale = False
 
@@ -225,7 +229,12 @@ class CollapsedEngine(Engine):
         # w'[s, k] = w[s, k] * watch(s, k): a reweighting, the table keeps its shape
         live = self._live
         keys = np.r_[0, self._keys]                     # merge key of every column
-        new = self._log_w + self.model.log_watch(step, live[:, None], keys[None, :])
+        factor = self.model.log_watch(step, live[:, None], keys[None, :])
+        new = self._log_w + factor
+        if np.isfinite(factor).all():
+            # no entry ruled out: normalised when the next update comes, or for a reader
+            # (_normalised; watches come at the recording rate, both far less often)
+            return (new, live, False), 0.0
         row_top = new.max(axis=1)
         top = row_top.max()
         if not np.isfinite(top):
@@ -236,7 +245,7 @@ class CollapsedEngine(Engine):
             new, live = new[keep], live[keep]
         lse = top + float(np.log(exp_below(new, top).sum()))
         new -= lse
-        return (new, live), lse
+        return (new, live, True), lse
 
     def _latest_given(self, log_w: np.ndarray, live: np.ndarray
                       ) -> tuple[np.ndarray | None, tuple[int, np.ndarray] | None]:
@@ -272,21 +281,50 @@ class CollapsedEngine(Engine):
     def _commit_watch(self, proposal: Any) -> None:
         # the latest type's marginal moves with the reweighted table: recomputed when a
         # posterior is asked for (watches come at the recording rate, posteriors far less)
-        self._log_w, self._live = proposal
+        self._log_w, self._live, normalised = proposal
+        self._unnormalised |= not normalised
+        self._normalised_view = None
         self._latest_stale = self.n_signals > 0
 
+    @property
+    def log_evidence(self) -> float:
+        return self._normalised()[1]
+
+    @log_evidence.setter
+    def log_evidence(self, value: float) -> None:
+        self._log_evidence = value
+        self._normalised_view = None
+
+    def _normalised(self) -> tuple[np.ndarray, float]:
+        """The table normalised, and the log evidence with its normaliser, for a reader.
+
+        Watches leave the table unnormalised (:meth:`_propose_watch`); the next update
+        normalises it. Reading does not change the engine, so what it holds at each signal
+        is the same whenever and however often it was read (a live session and its replay
+        agree bit for bit)."""
+        if self._normalised_view is None:
+            log_w, z = self._log_w, self._log_evidence
+            if self._unnormalised:
+                top = float(log_w.max())
+                lse = top + float(np.log(exp_below(log_w, top).sum()))
+                log_w, z = log_w - lse, z + lse
+            self._normalised_view = (log_w, z)
+        return self._normalised_view
+
     def posterior(self) -> _CollapsedPosterior:
+        log_w, z = self._normalised()
         if self._latest_stale:
-            self._latest, self._watch_cond = self._latest_given(self._log_w, self._live)
+            self._latest, self._watch_cond = self._latest_given(log_w, self._live)
             self._latest_stale = False
-        return _CollapsedPosterior(self)
+        return _CollapsedPosterior(self, log_w, z)
 
 
 class _CollapsedPosterior(Posterior):
-    def __init__(self, engine: CollapsedEngine) -> None:
-        super().__init__(engine.model, engine.n_signals, engine.log_evidence)
+    def __init__(self, engine: CollapsedEngine, log_w: np.ndarray, log_evidence: float
+                 ) -> None:
+        super().__init__(engine.model, engine.n_signals, log_evidence)
         # the engine replaces these arrays on update and only appends to _open: no copies needed
-        self._log_w, self._live = engine._log_w, engine._live  # rows: the live statics
+        self._log_w, self._live = log_w, engine._live  # rows: the live statics
         self._keys = engine._keys                     # merge key of columns 1.., ascending
         # without type histories _open's one row is overwritten by the next signal: not held
         self._open = engine._open[: engine.n_signals] if engine.keep_type_history else None
