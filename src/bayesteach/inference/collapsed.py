@@ -228,7 +228,7 @@ class CollapsedEngine(Engine):
     def _propose_watch(self, step: Any) -> tuple[Any, float]:
         # w'[s, k] = w[s, k] * watch(s, k): a reweighting, the table keeps its shape
         live = self._live
-        keys = np.r_[0, self._keys]                     # merge key of every column
+        keys = np.concatenate(([0], self._keys))       # merge key of every column
         factor = self.model.log_watch(step, live[:, None], keys[None, :])
         new = self._log_w + factor
         if np.isfinite(factor).all():
