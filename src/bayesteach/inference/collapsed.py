@@ -27,6 +27,13 @@ optional ``retain_keys`` hook (protocol.py) is told the kept keys after each sig
 may forget the others, so that its own ``prepare`` is O(n) too: with woodward2009 a replay
 is then linear in the number of signals.
 
+**Watches** reweight the table without normalising it (a watched state comes at the
+recording rate, 5 Hz, and normalising is an exponential pass over the whole table): the
+next update normalises it, and a reader before then gets a normalised copy without the
+engine changing, so what the engine holds at every signal does not depend on when or how
+often it was read (a live session and its replay agree bit for bit). A watch that rules
+an entry out is normalised at once, as an update is.
+
 To sample full type histories (needed by the paper's action selection, ``sample``), the
 engine keeps each signal's open factors ``open_k[s, t]`` (O(S * T) per signal): given
 ``(s, key)`` the types before the key are independent, ``p(T_k = t) ∝ open_k[s, t]`` over
