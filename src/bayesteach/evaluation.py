@@ -23,7 +23,8 @@ Episodes run in ``--workers`` processes (:class:`concurrent.futures.ProcessPoolE
 or on a Ray cluster (``--backend ray``); results do not depend on the backend or the
 number of workers. Per (arm, teacher) the summary row (:func:`summarise`) has:
 
-``success_rate``              the learned task after the last press (at least one press) is
+``success_rate``              the learned task when teaching ends (after the last press
+                              and the silence that follows it; at least one press) is
                               right: (Mov, WRT) right *and* the learned separation within
                               50 mm of the true one (no separation: a failure). For the
                               policy learners (qlearning, tamer): (Mov, WRT) right and the
@@ -1123,8 +1124,9 @@ bayesteach.evaluation` takes the same options); regenerate with
 
 {markdown_table(rows)}
 
-**Definitions.** *Success*: the learned task after the last press (at least one press: a
-default guess with no press does not count) is right: (Mov, WRT) right **and** the learned
+**Definitions.** *Success*: the learned task when teaching ends, after the last press and
+the silence that follows it (at least one press: a default guess with no press does not
+count), is right: (Mov, WRT) right **and** the learned
 separation within 50 mm of the true one (a learner that names no separation fails). For
 the policy learners (`qlearning`, `tamer`), whose knowledge is a policy: (Mov, WRT) right
 and their greedy policy, run for 60 s from the start layout, ends holding Mov (nothing,

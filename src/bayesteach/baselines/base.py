@@ -27,9 +27,12 @@ Definitions used by the evaluation (``EVALUATION.md``; tolerance ``SUCCESS_MM`` 
 true one and its separation is within 50 mm of the true one (no separation: not right).
 *Pair right* (:meth:`EpisodeResult.right`): the ``(Mov, WRT)`` half only.
 
-*Correct*: the learned task after the last press is right, with at least one press (a
-guess made with no press at all is not counted as learned). *Pair correct*: the same for
-the pair only.
+*Correct*: the learned task when teaching ends is right, with at least one press (a
+guess made with no press at all is not counted as learned). That is the answer after the
+last press and the silence that follows it until the teacher is satisfied or gives up
+(the Bayesian learner weighs that silence too; in 7 of 450 blind-teacher episodes at
+f3ed06f it changed the answer), the task the robot then executes. *Pair correct*: the
+same for the pair only.
 
 *Completed*: the robot ends holding the true Mov (nothing, for ``Mov = 0``) with
 ``|dist(Mov, WRT) - distance| <= completion_mm`` (50 mm), after executing the learned
