@@ -252,6 +252,40 @@ def test_learned_task_is_the_best_50mm_window():
     assert np.min(np.abs(seps - lt.distance_mm)) < 1e-9
 
 
+class _Belief:
+    """A posterior given by pair probabilities, each pair's mass at ``seps`` (mm: share),
+    all of it on the first habit."""
+
+    def __init__(self, model, pair_p, seps=None):
+        seps = seps or {300.0: 1.0}
+        w = np.zeros((model.n_tasks, model.n_habits))
+        for k, p in enumerate(pair_p):
+            for mm, share in seps.items():
+                j = int(np.argmin(np.abs(model.separations - mm)))
+                w[k * model.separations.size + j, 0] += p * share
+        self._w = w.ravel()
+
+    def static_probs(self):
+        return self._w / self._w.sum()
+
+
+def test_confidence_is_against_every_other_pair_together():
+    """The trial's wrong banner: P 0.92 for the best pair, 0.038 for the runner-up and 0.08
+    for all the others together is 24x the runner-up but not 20x the rest: not confident."""
+    model = small_model()
+    n = model.n_pairs
+    rest = np.full(n - 1, (0.08 - 0.038) / (n - 2))
+    rest[0] = 0.038
+    lt = model.learned_task(_Belief(model, np.r_[0.92, rest]))
+    assert (lt.mov, lt.wrt) == tuple(model.pairs[0]) and lt.probability == pytest.approx(0.92)
+    assert not lt.confident
+    sure = model.learned_task(_Belief(model, np.r_[0.96, np.full(n - 1, 0.04 / (n - 1))]))
+    assert sure.confident and abs(sure.distance_mm - 300.0) < 1e-9
+    # the separation must be sure too: a sure pair whose separation is 300 or 800 mm is not
+    torn = _Belief(model, np.r_[0.98, np.full(n - 1, 0.02 / (n - 1))], {300.0: 0.5, 800.0: 0.5})
+    assert not model.learned_task(torn).confident
+
+
 def test_a_tie_between_separations_is_broken_the_same_way_whatever_the_rounding():
     """Two separations either side of the ball fit a session exactly alike (the occasions
     depend on |s - sep|): the learned one must not hang on the last bit of a sum."""

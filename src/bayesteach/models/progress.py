@@ -757,10 +757,16 @@ class Progress:
         # joint argmax would name a less probable pair whose separation happens to be sharper
         best = _first_max(pair_p)
         d, in_window = self._best_window(pt[best])
-        others = np.delete(pair_p, best)
-        runner = float(others.max()) if others.size else 0.0
+        # [choice] confident against the other pairs together, not the strongest one alone:
+        # the claim is wrong if any of them is right. Against the runner-up alone a pair
+        # passed at P 0.71 when its eight rivals split the rest. Before a capture every
+        # "move ball b" pair splits its mass over the WRTs not yet shown, while "the robot
+        # itself to d from the ball it approaches" does not: the page told a person "I think
+        # you want: the robot itself to 179 mm from ball 3" for 22 s at P 0.92 (runner-up
+        # 0.038, all others 0.080; docs/trial/README.md, 2026-12-21 second session, task 2)
+        rivals = float(pair_p.sum() - pair_p[best])
         near = float(in_window / pair_p[best])
-        confident = (pair_p[best] >= p.confident_odds * runner
+        confident = (pair_p[best] >= p.confident_odds * rivals
                      and near >= p.confident_mass)
         mov, wrt = (int(v) for v in self.pairs[best])
         return LearnedTask(mov=mov, wrt=wrt, distance_mm=d,
