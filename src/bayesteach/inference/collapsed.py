@@ -288,8 +288,9 @@ class CollapsedEngine(Engine):
     def _commit_watch(self, proposal: Any) -> None:
         # the latest type's marginal moves with the reweighted table: recomputed when a
         # posterior is asked for (watches come at the recording rate, posteriors far less)
+        # a normalised proposal normalised the whole table, earlier watches' weights included
         self._log_w, self._live, normalised = proposal
-        self._unnormalised |= not normalised
+        self._unnormalised = not normalised
         self._normalised_view = None
         self._latest_stale = self.n_signals > 0
 
