@@ -18,6 +18,7 @@ from typing import Any
 
 import httpx
 import pytest
+from websockets.asyncio.client import connect
 
 from bayesteach.web.screenshot import free_port
 
@@ -33,10 +34,15 @@ class Server:
 
 
 @contextmanager
-def server_process(db: Path, *args: str) -> Iterator[tuple[Server, subprocess.Popen]]:
-    """``python -m bayesteach.web [args]`` on a free loopback port; stopped with SIGINT after."""
+def server_process(db: Path, *args: str, path: tuple[Path, ...] = ()
+                   ) -> Iterator[tuple[Server, subprocess.Popen]]:
+    """``python -m bayesteach.web [args]`` on a free loopback port; stopped with SIGINT after.
+    ``path``: directories put first on the server's ``PYTHONPATH`` (for a model named by import
+    path)."""
     port = free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    if path:
+        env["PYTHONPATH"] = os.pathsep.join([*map(str, path), env.get("PYTHONPATH", "")])
     proc = subprocess.Popen(
         [sys.executable, "-m", "bayesteach.web", "--port", str(port), "--db", str(db), *args],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)
@@ -99,6 +105,48 @@ def wait_for(predicate: Any, timeout: float = 10.0, interval: float = 0.05) -> A
         if time.monotonic() > deadline:
             pytest.fail(f"timed out after {timeout} s waiting for {predicate}")
         time.sleep(interval)
+
+
+async def _pressing_tab(url: str, window: list[float]) -> dict:
+    """One tab: read everything; in the window ``[start, stop)`` count the frames that
+    arrive and reward once a second."""
+    async with connect(url, max_size=2**20) as ws:
+        hello = await receive_until(ws, "hello")
+        frames, signals, first_t, last_t = 0, 0, None, None
+        next_reward = None
+        while (now := time.monotonic()) < window[1]:
+            inside = now >= window[0]
+            if inside and next_reward is None:
+                next_reward = now + 0.5
+            if next_reward is not None and now >= next_reward:
+                await ws.send(json.dumps({"type": "reward"}))
+                next_reward += 1.0
+            try:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=0.2))
+            except TimeoutError:
+                continue
+            if not inside:
+                continue
+            if msg["type"] == "frame":
+                frames += 1
+                first_t = msg["t"] if first_t is None else first_t
+                last_t = msg["t"]
+            elif msg["type"] == "signal":
+                signals += 1
+        return {"seed": hello["seed"], "fps": frames / (window[1] - window[0]),
+                "signals": signals, "sim_s": (last_t or 0.0) - (first_t or 0.0)}
+
+
+async def pressing_tabs(ws_url: str, n: int, seconds: float) -> list[dict]:
+    """``n`` tabs (seeds 0..n-1), each pressing once a second for ``seconds`` once all are
+    greeted: per tab, its seed, the frames per second it received, its signals and the
+    simulated time its frames covered."""
+    window = [float("inf"), float("inf")]
+    tasks = [asyncio.create_task(_pressing_tab(f"{ws_url}?seed={i}", window)) for i in range(n)]
+    await asyncio.sleep(1.5)  # every tab connected and greeted
+    start = time.monotonic()
+    window[:] = [start, start + seconds]
+    return await asyncio.gather(*tasks)
 
 
 @pytest.fixture(scope="module")

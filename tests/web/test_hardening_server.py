@@ -196,7 +196,9 @@ def test_a_tab_alternating_reward_and_new_room_stores_a_bounded_number(tmp_path)
 # ---- one tab floods, another keeps its frames ------------------------------------------------
 FLOOD_S = 5.0
 FLOOD_TAIL_S = 1.0   # the flooder counts the answers this long after it stops sending
-MIN_FPS = 20.0
+#: frames keep flowing (under half of the 25 nominal would be a stall); the rate the other tab
+#: gets under load is measured in bench/test_server_load.py
+MIN_FPS = 10.0
 
 
 FLOODER = """
@@ -265,8 +267,8 @@ async def _watch(base: str, seconds: float) -> dict:
 def test_a_flooding_tab_does_not_stall_another(tmp_path):
     """The default model (progress, the heaviest press). The flood (another process, as a
     hostile page would be) sends rewards as fast as its socket allows; it is cut to the rate
-    limit (and then disconnected), and another tab keeps >= 20 frames/s (25 nominal) while
-    the REST API answers."""
+    limit (and then disconnected), and another tab keeps its frames (>= 10 frames/s, 25
+    nominal) while the REST API answers."""
     with serve(tmp_path / "s.db") as (base, _):
         flood = subprocess.Popen([sys.executable, "-c", FLOODER, ws_url(base, "seed=8"),
                                   str(FLOOD_S), str(FLOOD_TAIL_S)], stdout=subprocess.PIPE,

@@ -8,64 +8,26 @@ import json
 import logging
 import signal
 import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from bayesteach.store import Store
+from bayesteach.web.live import FRAME_HZ
 
-from .conftest import receive_until, run_async, server_process, wait_for
+from . import slow_model
+from .conftest import pressing_tabs, receive_until, run_async, server_process, wait_for
 
 log = logging.getLogger(__name__)
 
 N_CLIENTS = 20
 MEASURE_S = 4.0
-MIN_FPS = 15.0
-N_PROGRESS = 4
-#: with the default model (progress-rest), each of these tabs pressing once a second costs a press
-#: of tens of ms (inference, the info selector's re-plan); measured on an idle 2-core machine
-#: with 4 tabs: min 12-13 frames/s (progress: 20), and 4 with both cores busy elsewhere
-MIN_FPS_PROGRESS = 10.0
-
-
-async def _client(url: str, window: list[float]) -> dict:
-    """One tab: read everything; in the window ``[start, stop)`` count the frames that
-    arrive and reward once a second."""
-    async with connect(url, max_size=2**20) as ws:
-        hello = await receive_until(ws, "hello")
-        frames, signals, first_t, last_t = 0, 0, None, None
-        next_reward = None
-        while (now := time.monotonic()) < window[1]:
-            inside = now >= window[0]
-            if inside and next_reward is None:
-                next_reward = now + 0.5
-            if next_reward is not None and now >= next_reward:
-                await ws.send(json.dumps({"type": "reward"}))
-                next_reward += 1.0
-            try:
-                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=0.2))
-            except TimeoutError:
-                continue
-            if not inside:
-                continue
-            if msg["type"] == "frame":
-                frames += 1
-                first_t = msg["t"] if first_t is None else first_t
-                last_t = msg["t"]
-            elif msg["type"] == "signal":
-                signals += 1
-        return {"seed": hello["seed"], "fps": frames / (window[1] - window[0]),
-                "signals": signals, "sim_s": (last_t or 0.0) - (first_t or 0.0)}
-
-
-async def _many(ws_url: str, n: int) -> list[dict]:
-    window = [float("inf"), float("inf")]
-    tasks = [asyncio.create_task(_client(f"{ws_url}?seed={i}", window)) for i in range(n)]
-    await asyncio.sleep(1.5)  # every tab connected and greeted
-    start = time.monotonic()
-    window[:] = [start, start + MEASURE_S]
-    return await asyncio.gather(*tasks)
+#: frames keep flowing to every tab (a fifth of the 25 frames/s); the rates themselves are
+#: measured in bench/test_server_load.py (20-25 frames/s on an idle 2-core machine)
+MIN_FPS = 5.0
 
 
 def test_twenty_tabs_keep_their_frame_rate(tmp_path):
@@ -76,7 +38,7 @@ def test_twenty_tabs_keep_their_frame_rate(tmp_path):
 
 
 def _twenty_tabs(server):
-    results = run_async(_many(server.ws_url, N_CLIENTS))
+    results = run_async(pressing_tabs(server.ws_url, N_CLIENTS, MEASURE_S))
     rates = sorted(r["fps"] for r in results)
     log.warning("frames/s per client with %d clients over %.0f s: min %.1f, median %.1f, "
                 "max %.1f", N_CLIENTS, MEASURE_S, rates[0], rates[len(rates) // 2], rates[-1])
@@ -100,18 +62,45 @@ def _twenty_tabs(server):
     assert len(wait_for(ended)) >= N_CLIENTS
 
 
-def test_tabs_keep_their_frame_rate_with_the_default_model(tmp_path):
-    """A press costs tens of milliseconds with the default model (progress-rest) and its info
-    selector: it runs off the event loop, so the other tabs' frames keep coming."""
-    with server_process(tmp_path / "sessions.db") as (srv, _):
-        results = run_async(_many(srv.ws_url, N_PROGRESS))
-    rates = sorted(r["fps"] for r in results)
-    log.warning("default model: frames/s per client with %d clients over %.0f s: min %.1f, "
-                "median %.1f", N_PROGRESS, MEASURE_S, rates[0], rates[len(rates) // 2])
-    assert rates[0] >= MIN_FPS_PROGRESS, results
-    for r in results:
-        assert r["signals"] >= MEASURE_S - 1
-        assert r["sim_s"] == pytest.approx(MEASURE_S, abs=0.6)
+async def _one_slow_press(ws_url: str) -> tuple[float, float, list[float]]:
+    """Tab A presses once (a press of ``slow_model.PRESS_S``) while tab B only watches: when
+    the press was sent, when its ``signal`` came back, and when each of B's frames came."""
+    async with connect(f"{ws_url}?seed=0") as a, connect(f"{ws_url}?seed=1") as b:
+        await receive_until(a, "hello")
+        await receive_until(b, "hello")
+        arrivals: list[float] = []
+
+        async def watch() -> None:
+            while True:
+                if json.loads(await b.recv())["type"] == "frame":
+                    arrivals.append(time.monotonic())
+
+        watcher = asyncio.create_task(watch())
+        await asyncio.sleep(1.0)
+        sent = time.monotonic()
+        await a.send(json.dumps({"type": "reward"}))
+        await receive_until(a, "signal", timeout=30)
+        answered = time.monotonic()
+        await asyncio.sleep(0.5)
+        watcher.cancel()
+        return sent, answered, arrivals
+
+
+def test_a_slow_press_never_holds_up_another_tabs_frames(tmp_path):
+    """One tab's press runs in the request thread, off the event loop and off the thread that
+    ticks the clocks, so another tab's frames keep coming while it runs. The press is made
+    slow by a sleep (``slow_model.py``), which leaves the machine idle: the frames it stops
+    would be stopped by the design, whatever the machine. (How many frames tabs get under real
+    presses, which cost cores: ``bench/test_server_load.py``.)"""
+    with server_process(tmp_path / "sessions.db", "--model", "slow_model:SlowPresses",
+                        path=(Path(__file__).parent,)) as (srv, _):
+        sent, answered, arrivals = run_async(_one_slow_press(srv.ws_url))
+    assert answered - sent >= slow_model.PRESS_S  # the slow model did the press
+    during = [t for t in arrivals if sent + 0.1 <= t <= sent + slow_model.PRESS_S - 0.1]
+    expected = FRAME_HZ * (slow_model.PRESS_S - 0.2)
+    assert len(during) >= expected / 2, (len(during), expected)
+    gaps = np.diff([sent, *during, answered])
+    assert gaps.max() < 0.5, gaps
 
 
 async def _bad_messages(ws_url: str) -> list[dict]:
