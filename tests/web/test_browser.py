@@ -72,13 +72,15 @@ def test_teach_with_the_spacebar_then_watch_the_robot_do_it(page, server):
     count = page.get_by_test_id("signal-count")
     expect(mode).to_have_text("teaching")
     expect(count).to_have_text("0")
-    expect(page.get_by_test_id("p-mov-0")).to_have_text("0.333")
+    expect(page.get_by_test_id("p-mov-0")).to_have_text(re.compile(r"^0\.\d{3}$"))
     prior = posterior(page)
-    # before any press the belief is still near the prior; silence while the robot moves
-    # may already have moved it a little, the robot itself included (its own way toward a
-    # ball is progress for "the robot itself to d from that ball"): how far depends on
-    # which frame the page shows (make test saw 0.314 once, at a loaded moment)
-    assert prior["mov-0"] == pytest.approx(1 / 3, abs=0.05)
+    # before any press the belief is still near the prior (1/3 for the robot itself);
+    # silence while the robot moves may already have moved it, the robot itself included
+    # (its own way toward a ball is progress for "the robot itself to d from that ball"):
+    # how far depends on how long the page took to show it (at speed 4, 0.333 -> 0.252 on a
+    # loaded machine), so only "nothing is learned yet" is checked
+    assert 0.0 < min(prior[f"mov-{j}"] for j in (0, 1, 2, 3))
+    assert max(prior[f"mov-{j}"] for j in (0, 1, 2, 3)) < 0.5
     assert sum(prior[f"mov-{j}"] for j in (0, 1, 2, 3)) == pytest.approx(1, abs=2e-3)
 
     start_x = robot_x(page)
