@@ -898,16 +898,16 @@ def test_batched_forecasts_match_one_at_a_time(held, name):
     batch = model.press_log_silences(eng.context, cands)
     for b, row in zip(cands, batch, strict=True):
         ref = _silence_one_at_a_time(model, eng.context, b.frames, tasks=b.tasks)
-        assert row == pytest.approx(ref, rel=1e-12, abs=1e-12), b.label
+        np.testing.assert_allclose(row, ref, rtol=1e-12, atol=1e-12, err_msg=b.label)
     full = model.silence_log_probs(eng.context, [b.frames for b in cands[:4]])
     for b, row in zip(cands[:4], full, strict=True):
-        assert row == pytest.approx(_silence_one_at_a_time(model, eng.context, b.frames),
-                                    rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose(row, _silence_one_at_a_time(model, eng.context, b.frames),
+                                   rtol=1e-12, atol=1e-12)
     some = np.arange(0, model.n_tasks, 3)               # a strict subset of the tasks
     part = model.silence_log_probs(eng.context, [b.frames for b in cands], tasks=some)
     for b, row in zip(cands, part, strict=True):
         ref = _silence_one_at_a_time(model, eng.context, b.frames, tasks=some)
-        assert row == pytest.approx(ref, rel=1e-12, abs=1e-12), b.label
+        np.testing.assert_allclose(row, ref, rtol=1e-12, atol=1e-12, err_msg=b.label)
     # the selector's per-task sums, computed by the model without the (C, S) table, are
     # the weighted sums of 1 - exp(log silence) over each task's hypotheses; with a subset
     # forecast (the others: mistakes only), with every task, and under any weights

@@ -608,12 +608,18 @@ class EngineReport:
         "static": 0.0, "type": 0.0, "absorbing": 0.0, "log_evidence": 0.0})
 
 
-def _marginals(model: Any, p: np.ndarray) -> list[np.ndarray]:
+def _value_index(model: Any) -> list[tuple[int, np.ndarray]]:
+    """Per static variable: how many values it takes, and each hypothesis's value's index."""
     out = []
     for col in range(model.static_values.shape[1]):
         values, idx = np.unique(model.static_values[:, col], return_inverse=True)
-        out.append(np.bincount(idx, weights=p, minlength=values.size))
+        out.append((values.size, idx))
     return out
+
+
+def _marginals(index: list[tuple[int, np.ndarray]], p: np.ndarray) -> list[np.ndarray]:
+    """The marginal of each static variable (``index``: :func:`_value_index`)."""
+    return [np.bincount(idx, weights=p, minlength=n) for n, idx in index]
 
 
 def _engine_state(engine: Engine) -> tuple[Any, ...]:
@@ -682,6 +688,7 @@ def check_engine(engine: str | Callable[..., Engine], model: Any, start: Any,
     report = EngineReport(engine=name)
     rng = np.random.default_rng(12345)
     kept: list[tuple[Any, np.ndarray, Any]] = []   # posteriors and what they said
+    index = _value_index(model)
 
     def compare(where: str, keep: bool) -> None:
         post = eng.posterior()
@@ -693,7 +700,7 @@ def check_engine(engine: str | Callable[..., Engine], model: Any, start: Any,
         assert lp.shape == p_ref.shape, f"{name} at {where}: static_log_probs shape {lp.shape}"
         p = np.exp(lp)
         d = float(np.max(np.abs(p - p_ref)))
-        for mine, theirs in zip(_marginals(model, p), _marginals(model, p_ref), strict=True):
+        for mine, theirs in zip(_marginals(index, p), _marginals(index, p_ref), strict=True):
             d = max(d, 0.5 * float(np.abs(mine - theirs).sum()))
         err["static"] = max(err["static"], d)
         assert d <= p_tol, \
