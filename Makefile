@@ -33,7 +33,7 @@ bench: $(STAMP)
 	$(BIN)/bayesteach bench --json out/bench.json --report BENCHMARKS.md
 	$(BIN)/python -m pytest bench --benchmark-enable --benchmark-json=out/bench-micro.json -q
 
-# about 70 minutes on 2 cores (2026-12-22): the target teachers with every learner (EVALUATION.md), then
+# about 60 minutes on 2 cores (2026-12-22): the target teachers with every learner (EVALUATION.md), then
 # the other human-like teachers and SABL's trainer grid with the default model and counting,
 # then the default model against teachers whose own numbers differ from the defaults
 # (EVALUATION-robustness.md: how close is "close enough", how often they reward progress,
