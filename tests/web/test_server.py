@@ -31,8 +31,9 @@ MIN_FPS = 5.0
 
 
 def test_twenty_tabs_keep_their_frame_rate(tmp_path):
-    """Twenty tabs with the paper's model (a press costs well under a millisecond); the
-    progress model's heavier presses are measured with fewer tabs below."""
+    """Twenty tabs with the paper's model (a press costs well under a millisecond). That a
+    heavier press holds up no other tab is tested below, by a slow press that costs no core;
+    the frame rates under the default model's real presses: bench/test_server_load.py."""
     with server_process(tmp_path / "sessions.db", "--model", "woodward2009") as (server, _):
         _twenty_tabs(server)
 
