@@ -42,7 +42,8 @@ def server_process(db: Path, *args: str, path: tuple[Path, ...] = ()
     port = free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     if path:
-        env["PYTHONPATH"] = os.pathsep.join([*map(str, path), env.get("PYTHONPATH", "")])
+        env["PYTHONPATH"] = os.pathsep.join([*map(str, path), *filter(None, [
+            env.get("PYTHONPATH")])])
     proc = subprocess.Popen(
         [sys.executable, "-m", "bayesteach.web", "--port", str(port), "--db", str(db), *args],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)
